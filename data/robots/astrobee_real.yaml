@@ -1,0 +1,8 @@
+name: astrobee_real
+urdf: astrobee_real.urdf
+end_effector: end_effector
+collision_radius: 0.25
+limits:                         # impellers at 2800 RPM (astrobee.md); torque about a tenth of force
+  force: [0.849, 0.406, 0.486]
+  torque: [0.0849, 0.0406, 0.0486]
+  joint_torque: [0.1, 0.1]      # assumption: the source gives no servo torque

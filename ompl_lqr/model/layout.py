@@ -1,0 +1,89 @@
+"""The state and input layout of a free-flyer with an n-joint arm.
+
+x = [p (3, world, m), eta (3, ZYX Euler roll/pitch/yaw, rad), q (n joints, rad),
+     p_dot (3, world, m/s), eta_dot (3, rad/s), q_dot (n, rad/s)]
+u = [F (3, body frame, N), tau (3, body frame, N m), tau_joints (n, N m)]
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Index bookkeeping for ``x`` and ``u``; ``n_joints`` is the arm's degree of freedom."""
+
+    n_joints: int
+
+    @property
+    def n_coords(self) -> int:
+        """Generalised coordinates: 6 for the base plus one per joint."""
+        return 6 + self.n_joints
+
+    @property
+    def nx(self) -> int:
+        return 2 * self.n_coords
+
+    @property
+    def nu(self) -> int:
+        return self.n_coords
+
+    @property
+    def position(self) -> slice:
+        return slice(0, 3)
+
+    @property
+    def attitude(self) -> slice:
+        return slice(3, 6)
+
+    @property
+    def joints(self) -> slice:
+        return slice(6, self.n_coords)
+
+    @property
+    def coords(self) -> slice:
+        return slice(0, self.n_coords)
+
+    @property
+    def rates(self) -> slice:
+        return slice(self.n_coords, self.nx)
+
+    @property
+    def linear_velocity(self) -> slice:
+        return slice(self.n_coords, self.n_coords + 3)
+
+    @property
+    def attitude_rate(self) -> slice:
+        return slice(self.n_coords + 3, self.n_coords + 6)
+
+    @property
+    def joint_rates(self) -> slice:
+        return slice(self.n_coords + 6, self.nx)
+
+    @property
+    def base_states(self) -> np.ndarray:
+        """The 12 base states (pose and its rates) that the paper plans."""
+        n = self.n_coords
+        return np.r_[0:6, n : n + 6]
+
+    @property
+    def arm_states(self) -> np.ndarray:
+        n = self.n_coords
+        return np.r_[6:n, n + 6 : 2 * n]
+
+    @property
+    def base_inputs(self) -> np.ndarray:
+        return np.arange(6)
+
+    @property
+    def joint_inputs(self) -> np.ndarray:
+        return np.arange(6, self.nu)
+
+    def state_names(self) -> list[str]:
+        coords = ["x", "y", "z", "roll", "pitch", "yaw"] + [f"q{i + 1}" for i in range(self.n_joints)]
+        return coords + [f"d{c}" for c in coords]
+
+    def input_names(self) -> list[str]:
+        return ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"] + [f"tau{i + 1}" for i in range(self.n_joints)]
