@@ -62,6 +62,7 @@ class RobotModel:
         _check_structure(model, name)
         if not model.existFrame(end_effector):
             raise ModelError(f"{name}: end-effector frame {end_effector!r} is not in the URDF")
+        model.gravity = pin.Motion.Zero()  # free flight in orbit: no gravity in the body frame
         self.pin_model = model
         self.data = model.createData()
         self.name = name
@@ -176,7 +177,7 @@ class RobotModel:
         """G: the generalised inertia matrix (pinocchio's CRBA) in pinocchio's velocity coordinates."""
         q, _ = self.to_pinocchio(x)
         M = pin.crba(self.pin_model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        return np.triu(M) + np.triu(M, 1).T  # older pinocchio fills only the upper triangle
 
     def coriolis_matrix(self, x) -> np.ndarray:
         """D: the convective inertia matrix (pinocchio's Coriolis matrix), D v = Coriolis/centrifugal."""

@@ -1,0 +1,32 @@
+"""One ``--seed`` for every random choice: OMPL's RNG first (once per process), then numpy."""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+_OMPL_SEED: int | None = None
+
+
+def seed_everything(seed: int) -> np.random.Generator:
+    """Seed OMPL (only the first call in a process takes effect, as OMPL allows) and numpy.
+
+    Returns a numpy Generator derived from the same seed for the caller's own sampling.
+    """
+    global _OMPL_SEED
+    seed = int(seed)
+    if _OMPL_SEED is None:
+        from ompl import util as ou
+
+        ou.RNG.setSeed(max(seed, 1))  # OMPL rejects seed 0
+        _OMPL_SEED = seed
+    elif _OMPL_SEED != seed:
+        log.warning("OMPL was already seeded with %d in this process; keeping it (asked for %d)", _OMPL_SEED, seed)
+    np.random.seed(seed % 2**32)
+    return np.random.default_rng(seed)
+
+
+def ompl_seed() -> int | None:
+    """The seed OMPL was given in this process, if any."""
+    return _OMPL_SEED

@@ -1,0 +1,40 @@
+"""Shared fixtures and optional-dependency markers."""
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from ompl_lqr.model import RobotModel
+
+HAVE_CC = shutil.which("gcc") is not None or shutil.which("cc") is not None
+HAVE_CHROMIUM = shutil.which("chromium") is not None or shutil.which("chromium-browser") is not None
+
+
+def pytest_collection_modifyitems(config, items):
+    skip_cc = pytest.mark.skip(reason="no C compiler (gcc/cc) on PATH: CasADi code generation cannot be built")
+    skip_browser = pytest.mark.skip(reason="headless Chromium is not installed (apt-get install chromium)")
+    for item in items:
+        if "compiler" in item.keywords and not HAVE_CC:
+            item.add_marker(skip_cc)
+        if "browser" in item.keywords and not HAVE_CHROMIUM:
+            item.add_marker(skip_browser)
+
+
+@pytest.fixture(scope="session")
+def astrobee() -> RobotModel:
+    """The paper's Astrobee + 2-DOF arm (Table 1). Session-wide: do not leave a payload on it."""
+    return RobotModel.load("astrobee_arm")
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
+
+
+def random_state(robot: RobotModel, rng: np.random.Generator, scale: float = 0.5) -> np.ndarray:
+    """A random state away from the Euler singularity (|pitch| < pi/2)."""
+    x = rng.normal(size=robot.nx) * scale
+    x[robot.layout.attitude] = rng.uniform(-1.2, 1.2, size=3)
+    return x
