@@ -1,0 +1,27 @@
+import numpy as np
+import pytest
+
+from ompl_lqr.errors import InputError
+from ompl_lqr.trajectory import Trajectory
+
+
+def test_roundtrip_and_interpolation(tmp_path):
+    t = np.linspace(0, 2, 5)
+    traj = Trajectory(t, np.c_[t, 2 * t], np.c_[t], {"kind": "retimed", "state_names": ["a", "b"]})
+    path = traj.save(tmp_path / "sub" / "traj.npz")
+    back = Trajectory.load(path)
+    assert back.kind == "retimed" and back.meta["state_names"] == ["a", "b"]
+    assert np.array_equal(back.x, traj.x)
+    assert np.allclose(back.state_at(0.25), [0.25, 0.5])
+    assert np.allclose(back.input_at(0.6), [0.5])
+    assert back.duration == 2.0
+
+
+def test_bad_trajectories_are_rejected(tmp_path):
+    with pytest.raises(InputError, match="increasing"):
+        Trajectory([0, 0], np.zeros((2, 1)), np.zeros((2, 1)))
+    with pytest.raises(InputError, match="trajectory.x"):
+        Trajectory([0, 1], np.zeros((3, 1)), np.zeros((2, 1)))
+    (tmp_path / "bad.npz").write_text("nope")
+    with pytest.raises(InputError, match="cannot read"):
+        Trajectory.load(tmp_path / "bad.npz")
