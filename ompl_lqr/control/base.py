@@ -153,7 +153,7 @@ class KeepOuts:
     centre by default). ``values`` >= 0 is free."""
 
     ellipsoids: object = None
-    position: slice = slice(0, 3)
+    position: slice = field(default_factory=lambda: slice(0, 3))
 
     def __len__(self) -> int:
         return 0 if self.ellipsoids is None else len(self.ellipsoids)
