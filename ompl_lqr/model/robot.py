@@ -8,6 +8,7 @@ The state layout is in :mod:`ompl_lqr.model.layout`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import cos, sin
 from pathlib import Path
 
 import numpy as np
@@ -192,18 +193,31 @@ class RobotModel:
         return self._f(x, u)
 
     def _f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        # Hot path (plant, re-timing): scalar closed forms instead of small numpy calls.
         lay = self.layout
-        eul, pdot, euldot = x[lay.attitude], x[lay.linear_velocity], x[lay.attitude_rate]
-        R, E = rot.rotation(eul), rot.rate_matrix(eul)
-        q, v = self.to_pinocchio(x)
+        roll, pitch, yaw = x[3], x[4], x[5]
+        cr, sr, cp, sp, cy, sy = cos(roll), sin(roll), cos(pitch), sin(pitch), cos(yaw), sin(yaw)
+        R = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                      [-sp, cp * sr, cp * cr]])
+        dr, dp, dy = x[lay.attitude_rate]
+        omega = np.array([dr - sp * dy, cr * dp + sr * cp * dy, -sr * dp + cr * cp * dy])
+        vlin = R.T @ x[lay.linear_velocity]
+        q = np.concatenate([x[lay.position], _quaternion_xyzw(cr, sr, cp, sp, cy, sy), x[lay.joints]])
+        v = np.concatenate([vlin, omega, x[lay.joint_rates]])
         a = pin.aba(self.pin_model, self.data, q, v, u)
-        vlin, omega = v[:3], v[3:6]
-        e_roll, e_pitch = rot.rate_matrix_derivatives(eul)
-        e_dot = e_roll * euldot[0] + e_pitch * euldot[1]
+        # E_dot eta_dot with E_dot = dE/droll * roll_dot + dE/dpitch * pitch_dot
+        edot_etadot = np.array([-cp * dp * dy,
+                                -sr * dr * dp + (cr * cp * dr - sr * sp * dp) * dy,
+                                -cr * dr * dp + (-sr * cp * dr - cr * sp * dp) * dy])
+        alpha = a[3:6] - edot_etadot
+        tp = sp / cp
         xdot = np.empty(self.nx)
         xdot[lay.coords] = x[lay.rates]
-        xdot[lay.linear_velocity] = R @ (a[:3] + np.cross(omega, vlin))
-        xdot[lay.attitude_rate] = np.linalg.solve(E, a[3:6] - e_dot @ euldot)
+        xdot[lay.linear_velocity] = R @ (a[:3] + _cross(omega, vlin))
+        xdot[lay.attitude_rate] = (alpha[0] + sr * tp * alpha[1] + cr * tp * alpha[2],
+                                   cr * alpha[1] - sr * alpha[2],
+                                   (sr * alpha[1] + cr * alpha[2]) / cp)
         xdot[lay.joint_rates] = a[6:]
         return xdot
 
@@ -323,3 +337,16 @@ def _limits_from_description(desc: RobotDescription, layout: StateLayout) -> Act
     if np.any(m <= 0):
         raise ModelError(f"{desc.name}: limits must be positive, got {m.tolist()}")
     return ActuatorLimits(-m, m)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _quaternion_xyzw(cr, sr, cp, sp, cy, sy) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll) from the half-angle products."""
+    c1, s1 = np.sqrt((1 + cr) / 2), np.copysign(np.sqrt((1 - cr) / 2), sr)
+    c2, s2 = np.sqrt((1 + cp) / 2), np.copysign(np.sqrt((1 - cp) / 2), sp)
+    c3, s3 = np.sqrt((1 + cy) / 2), np.copysign(np.sqrt((1 - cy) / 2), sy)
+    return np.array([s1 * c2 * c3 - c1 * s2 * s3, c1 * s2 * c3 + s1 * c2 * s3,
+                     c1 * c2 * s3 - s1 * s2 * c3, c1 * c2 * c3 + s1 * s2 * s3])
