@@ -1,5 +1,8 @@
-"""The ``ompl-lqr`` command line. Each command lives in ``ompl_lqr/commands/<name>.py`` and provides
-``add_arguments(parser)`` and ``run(args) -> int``."""
+"""ompl-lqr: LQR-RRT* planning in OMPL, tracked by LTV-MPC and nonlinear MPC.
+
+Each command lives in ``ompl_lqr/commands/<name>.py`` and provides ``add_arguments(parser)`` and
+``run(args) -> int``; ``--seed`` and ``-v/-q`` are common to all of them.
+"""
 from __future__ import annotations
 
 import argparse
@@ -21,7 +24,8 @@ def build_parser() -> argparse.ArgumentParser:
     noise = common.add_mutually_exclusive_group()
     noise.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
     noise.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
-    parser = argparse.ArgumentParser(prog="ompl-lqr", description=__doc__.splitlines()[0], parents=[common])
+    parser = argparse.ArgumentParser(prog="ompl-lqr", description=__doc__.splitlines()[0], parents=[common],
+                                     epilog="Run 'ompl-lqr COMMAND --help' for a command's options.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, module, help_text in COMMANDS:
         mod = importlib.import_module(f".commands.{module}", __package__)

@@ -1,0 +1,32 @@
+import pytest
+
+from ompl_lqr import cli
+
+
+def test_help_lists_every_command(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    for name, _, _ in cli.COMMANDS:
+        assert name in out
+
+
+@pytest.mark.parametrize("name", [c[0] for c in cli.COMMANDS])
+def test_every_command_takes_seed_and_logging_flags(name, capsys):
+    with pytest.raises(SystemExit):
+        cli.main([name, "--help"])
+    out = capsys.readouterr().out
+    assert "--seed" in out and "--verbose" in out and "--quiet" in out
+
+
+def test_demo_prints_model_summary_and_lqr(capsys):
+    assert cli.main(["demo", "--seed", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "16 states, 8 inputs" in out and "spectral radius" in out
+
+
+def test_library_errors_become_one_line_messages(capsys):
+    assert cli.main(["demo", "--robot", "no_such_robot"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown robot" in err and "Traceback" not in err
