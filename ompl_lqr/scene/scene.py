@@ -1,0 +1,351 @@
+"""A planning scene read from YAML: bounds, start and goal, keep-outs, free-form settings.
+
+The schema (pydantic v2, unknown keys rejected) is documented with an example in ``docs/scenes.md``.
+Every problem, whether a wrong shape, a non-positive-definite P, a missing mesh file, or a start
+inside a keep-out, raises :class:`~ompl_lqr.errors.SceneError` whose ``field`` is the dotted path
+in the file (``obstacles.ellipsoids[3].P``).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import yaml
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr, ValidationError, field_validator,
+                      model_validator)
+
+from .. import resources
+from ..checks import check_symmetric_psd
+from ..errors import InputError, SceneError
+from .ellipsoid import EllipsoidSet, Motion, ellipsoid_matrix
+from .keepouts import Inflation, KeepOuts
+from .mesh import MeshKeepOuts, MeshObstacle
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Vec3 = tuple[Finite, Finite, Finite]
+PositiveVec3 = tuple[Positive, Positive, Positive]
+Mat3 = tuple[Vec3, Vec3, Vec3]
+# a per-axis magnitude written as one number (all axes) or a 3-vector
+Magnitudes = Annotated[PositiveVec3, BeforeValidator(lambda v: (v,) * 3 if isinstance(v, (int, float)) else v)]
+HALF_PI = float(np.pi / 2)
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Box(_Spec):
+    """An axis-aligned box ``low <= v <= high`` (element-wise)."""
+
+    low: Vec3
+    high: Vec3
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if any(lo >= hi for lo, hi in zip(self.low, self.high)):
+            raise ValueError(f"need low < high in every axis (low {self.low}, high {self.high})")
+        return self
+
+    def contains(self, v) -> bool:
+        v = np.asarray(v, dtype=float)
+        return bool(np.all(v >= self.low) and np.all(v <= self.high))
+
+
+def _symmetric_box(limit: tuple[float, float, float]) -> Box:
+    return Box(low=tuple(-v for v in limit), high=tuple(limit))
+
+
+class Bounds(_Spec):
+    """Bounds of the planned base state. ``velocity`` and ``attitude_rate`` are per-axis magnitudes
+    (scalar or 3-vector); defaults are Astrobee's nominal flight mode (0.2 m/s, 10 deg/s)."""
+
+    position: Box
+    attitude: Box = Box(low=(-np.pi, -1.4, -np.pi), high=(np.pi, 1.4, np.pi))
+    velocity: Magnitudes = (0.2,) * 3
+    attitude_rate: Magnitudes = (0.1745,) * 3
+
+    @field_validator("attitude")
+    @classmethod
+    def _pitch_regular(cls, box: Box) -> Box:
+        # ZYX Euler angles are singular at pitch = +-pi/2 (ompl_lqr.model.rotations)
+        if box.low[1] <= -HALF_PI or box.high[1] >= HALF_PI:
+            raise ValueError(f"pitch bounds must lie strictly inside (-pi/2, pi/2) (got [{box.low[1]}, {box.high[1]}])")
+        return box
+
+    @property
+    def velocity_box(self) -> Box:
+        return _symmetric_box(self.velocity)
+
+    @property
+    def attitude_rate_box(self) -> Box:
+        return _symmetric_box(self.attitude_rate)
+
+    def base_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) over the base state [position, attitude, velocity, attitude rate] (12,)."""
+        boxes = (self.position, self.attitude, self.velocity_box, self.attitude_rate_box)
+        return np.concatenate([b.low for b in boxes]), np.concatenate([b.high for b in boxes])
+
+
+class Pose(_Spec):
+    """A base state: position [m], ZYX roll/pitch/yaw [rad], world velocity, Euler rates, arm joints."""
+
+    position: Vec3
+    attitude: Vec3 = (0.0, 0.0, 0.0)
+    velocity: Vec3 = (0.0, 0.0, 0.0)
+    attitude_rate: Vec3 = (0.0, 0.0, 0.0)
+    joints: tuple[Finite, ...] | None = None
+
+    def base_state(self) -> np.ndarray:
+        """[position, attitude, velocity, attitude rate] (12,), the order of :meth:`Bounds.base_box`."""
+        return np.concatenate([self.position, self.attitude, self.velocity, self.attitude_rate])
+
+    def state(self, layout) -> np.ndarray:
+        """The full state in a :class:`~ompl_lqr.model.StateLayout` (joints 0 when not given)."""
+        x = np.zeros(layout.nx)
+        x[layout.position], x[layout.attitude] = self.position, self.attitude
+        x[layout.linear_velocity], x[layout.attitude_rate] = self.velocity, self.attitude_rate
+        if self.joints is not None:
+            if len(self.joints) != layout.n_joints:
+                raise InputError("joints", self.joints, f"expected {layout.n_joints} joint angles")
+            x[layout.joints] = self.joints
+        return x
+
+
+class Goal(Pose):
+    tolerance: Positive | None = None  # position tolerance [m]; None lets the planner choose
+
+
+class MotionSpec(_Spec):
+    """Either waypoints ``times`` + ``offsets`` (from the obstacle's ``center``) or a ``velocity``."""
+
+    times: list[Finite] | None = None
+    offsets: list[Vec3] | None = None
+    velocity: Vec3 | None = None
+    extrapolate: bool = False
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        waypoints = self.times is not None or self.offsets is not None
+        if waypoints == (self.velocity is not None):
+            raise ValueError("give either times + offsets or velocity")
+        self.motion()  # raises if the waypoints are inconsistent
+        return self
+
+    def motion(self) -> Motion:
+        if self.velocity is not None:
+            return Motion.constant_velocity(self.velocity)
+        return Motion(np.asarray(self.times or [], dtype=float), np.asarray(self.offsets or [], dtype=float).reshape(-1, 3),
+                      self.extrapolate)
+
+
+class EllipsoidSpec(_Spec):
+    """A part: ``center`` and either ``semi_axes`` (+ ``rpy``) or a full ``P``; optional position
+    ``covariance`` (tracking uncertainty) and ``motion``."""
+
+    name: str | None = None
+    center: Vec3
+    semi_axes: PositiveVec3 | None = None
+    rpy: Vec3 = (0.0, 0.0, 0.0)
+    P: Mat3 | None = None
+    covariance: Mat3 | None = None
+    motion: MotionSpec | None = None
+
+    @field_validator("P")
+    @classmethod
+    def _definite(cls, P):
+        if P is not None:
+            check_symmetric_psd(np.asarray(P), "P", strict=True)
+        return P
+
+    @field_validator("covariance")
+    @classmethod
+    def _semidefinite(cls, cov):
+        if cov is not None:
+            check_symmetric_psd(np.asarray(cov), "covariance")
+        return cov
+
+    @model_validator(mode="after")
+    def _one_shape(self):
+        if (self.semi_axes is None) == (self.P is None):
+            raise ValueError("give exactly one of semi_axes or P")
+        return self
+
+    def matrix(self) -> np.ndarray:
+        return np.asarray(self.P) if self.P is not None else ellipsoid_matrix(self.semi_axes, self.rpy)
+
+
+class MeshSpec(_Spec):
+    """A solid keep-out: a ``box`` (edge lengths) or a mesh ``file`` (relative to the scene file)."""
+
+    name: str | None = None
+    box: PositiveVec3 | None = None
+    file: str | None = None
+    center: Vec3 = (0.0, 0.0, 0.0)
+    rpy: Vec3 = (0.0, 0.0, 0.0)
+    scale: Positive = 1.0
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        if (self.box is None) == (self.file is None):
+            raise ValueError("give exactly one of box or file")
+        return self
+
+    def obstacle(self, base_dir: Path, name: str) -> MeshObstacle:
+        if self.box is not None:
+            return MeshObstacle.box(self.box, self.center, self.rpy, name)
+        return MeshObstacle.from_file(base_dir / self.file, self.center, self.rpy, self.scale, name)
+
+
+class Obstacles(_Spec):
+    ellipsoids: list[EllipsoidSpec] = []
+    meshes: list[MeshSpec] = []
+
+
+class Scene(_Spec):
+    """A validated scene. Build with :meth:`from_yaml`, :meth:`load` (shipped) or :meth:`from_dict`;
+    these also check that start and goal are inside the bounds and clear of every keep-out."""
+
+    name: str
+    description: str = ""
+    robot: str = "astrobee_arm"
+    bounds: Bounds
+    start: Pose
+    goal: Goal
+    obstacles: Obstacles = Obstacles()
+    robot_radius: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.25
+    safety_factor: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.0
+    k_sigma: Positive = 3.0
+    planner: dict[str, Any] = {}
+    controller: dict[str, Any] = {}
+
+    @field_validator("robot")
+    @classmethod
+    def _shipped_robot(cls, robot: str) -> str:
+        if not resources.robot_file(robot).is_file():
+            raise ValueError(f"unknown robot {robot!r} (no {robot}.yaml in {resources.data_dir() / 'robots'})")
+        return robot
+
+    _base_dir: Path = PrivateAttr(default=Path("."))
+    _keepouts: KeepOuts | None = PrivateAttr(default=None)
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def from_dict(cls, doc: dict, base_dir: str | Path = ".", source: str = "<dict>") -> "Scene":
+        """Validate a parsed document; mesh files are looked up relative to ``base_dir``."""
+        try:
+            scene = cls.model_validate(doc)
+        except ValidationError as exc:
+            raise _scene_error(exc, source) from None
+        scene._base_dir = Path(base_dir)
+        scene._keepouts = scene._build_keepouts()
+        scene._check_endpoints()
+        return scene
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "Scene":
+        path = Path(path)
+        try:
+            doc = yaml.safe_load(path.read_text())
+        except OSError as exc:
+            raise SceneError("file", str(path), f"cannot read scene ({exc.strerror})") from None
+        except yaml.YAMLError as exc:
+            raise SceneError("file", str(path), f"not valid YAML ({exc})") from None
+        if not isinstance(doc, dict):
+            raise SceneError("file", str(path), "a scene file must be a YAML mapping")
+        return cls.from_dict(doc, path.parent, str(path))
+
+    @classmethod
+    def load(cls, name: str) -> "Scene":
+        """A shipped scene by name (``printer_to_site``, ...; see :func:`shipped_scenes`)."""
+        path = resources.scene_file(name)
+        if not path.is_file():
+            raise SceneError("scene", name, f"no shipped scene of that name (have {shipped_scenes()})")
+        return cls.from_yaml(path)
+
+    # ------------------------------------------------------------------ keep-outs
+    @property
+    def keepouts(self) -> KeepOuts:
+        """The combined checker for the base centre (ellipsoids inflated, meshes tested with the ball)."""
+        if self._keepouts is None:
+            self._keepouts = self._build_keepouts()
+        return self._keepouts
+
+    @property
+    def inflation(self) -> Inflation:
+        return Inflation(self.robot_radius, self.safety_factor, self.k_sigma)
+
+    def robot_geometry(self):
+        """The robot's URDF collision shapes (:class:`~ompl_lqr.scene.mesh.RobotGeometry`)."""
+        from ..model.robot import RobotDescription
+        from .mesh import RobotGeometry
+
+        return RobotGeometry.from_urdf(RobotDescription.from_yaml(resources.robot_file(self.robot)).urdf)
+
+    def _build_keepouts(self) -> KeepOuts:
+        specs = self.obstacles.ellipsoids
+        names = [s.name or f"ellipsoid_{i}" for i, s in enumerate(specs)]
+        mesh_names = [s.name or f"mesh_{i}" for i, s in enumerate(self.obstacles.meshes)]
+        _check_unique(names + mesh_names)
+        physical = EllipsoidSet(np.array([s.center for s in specs]).reshape(-1, 3),
+                                np.array([s.matrix() for s in specs]).reshape(-1, 3, 3), tuple(names),
+                                tuple(s.motion.motion() if s.motion else None for s in specs))
+        cov = np.array([s.covariance if s.covariance is not None else np.zeros((3, 3)) for s in specs])
+        meshes = []
+        for i, (spec, name) in enumerate(zip(self.obstacles.meshes, mesh_names)):
+            try:
+                meshes.append(spec.obstacle(self._base_dir, name))
+            except SceneError as exc:
+                raise SceneError(f"obstacles.meshes[{i}].{exc.field}", exc.value, exc.reason) from None
+        has_cov = any(s.covariance is not None for s in specs)
+        return KeepOuts.build(physical, MeshKeepOuts(meshes), self.inflation, cov.reshape(-1, 3, 3) if has_cov else None)
+
+    def _check_endpoints(self) -> None:
+        horizon = self.keepouts.ellipsoids.end_time()
+        for label, pose, times in (("start", self.start, (0.0,)), ("goal", self.goal, (0.0, horizon))):
+            for group, box in (("position", self.bounds.position), ("attitude", self.bounds.attitude),
+                               ("velocity", self.bounds.velocity_box),
+                               ("attitude_rate", self.bounds.attitude_rate_box)):
+                value = getattr(pose, group)
+                if not box.contains(value):
+                    raise SceneError(f"{label}.{group}", value,
+                                     f"outside bounds.{group} [{list(box.low)}, {list(box.high)}]")
+            for t in times:
+                hit = self.keepouts.blocking(pose.position, t if self.keepouts.ellipsoids.has_motion else None)
+                if hit:
+                    raise SceneError(f"{label}.position", pose.position,
+                                     f"inside keep-out {hit[0]!r} at t = {t:g} s (keep-outs are inflated by "
+                                     f"robot_radius {self.robot_radius:g} m)")
+
+
+def shipped_scenes() -> list[str]:
+    """Names of the single-leg scenes in ``data/scenes`` (files with a ``goal``; mission files such as
+    ``pyramid_assembly.yaml`` share the folder but follow the mission schema)."""
+    names = []
+    for path in sorted((resources.data_dir() / "scenes").glob("*.yaml")):
+        doc = yaml.safe_load(path.read_text())
+        if isinstance(doc, dict) and "goal" in doc:
+            names.append(path.stem)
+    return names
+
+
+def _check_unique(names: list[str]) -> None:
+    seen = set()
+    for n in names:
+        if n in seen:
+            raise SceneError("obstacles", n, "obstacle names must be unique")
+        seen.add(n)
+
+
+def _scene_error(exc: ValidationError, source: str) -> SceneError:
+    """The first pydantic error as a SceneError: dotted field path, offending value, message."""
+    errors = exc.errors()
+    first = errors[0]
+    path = ""
+    for part in first["loc"]:
+        path += f"[{part}]" if isinstance(part, int) else (f".{part}" if path else str(part))
+    more = f"; {len(errors) - 1} more problem(s)" if len(errors) > 1 else ""
+    cause = (first.get("ctx") or {}).get("error")
+    reason = cause.reason if isinstance(cause, InputError) else first["msg"].removeprefix("Value error, ")
+    return SceneError(path or "scene", first.get("input"), f"{reason} (in {source}{more})")
