@@ -143,7 +143,7 @@ class EllipsoidSet:
         P = as_array(self.P, "P", (None, 3, 3))
         m = P.shape[0]
         centers = as_array(self.centers, "centers", (m, 3)).copy()  # frozen below; never the caller's array
-        P = np.stack([check_symmetric_psd(P[i], f"P[{i}]", strict=True) for i in range(m)]) if m else P
+        P = np.stack([check_symmetric_psd(P[i], f"P[{i}]", strict=True) for i in range(m)]) if m else P.copy()
         names = tuple(self.names) or tuple(f"ellipsoid_{i}" for i in range(m))
         motions = tuple(self.motions) or (None,) * m
         if len(names) != m:
