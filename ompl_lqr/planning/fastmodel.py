@@ -1,0 +1,218 @@
+"""Vectorised dynamics for the planner: many states stepped in one numpy call.
+
+The planner rolls out many LQR closed loops at once (every candidate parent, every rewiring), so
+it needs ``f_batch(X (m, n), U (m, nu)) -> (m, n)``. :func:`batched_dynamics` gives one for any
+:class:`~ompl_lqr.model.system.System`:
+
+* :class:`LockedArmBase`: the Astrobee base with the arm held at a fixed configuration. With the
+  arm locked the robot is one rigid body, whose 6x6 spatial inertia M (pinocchio's CRBA of the
+  reduced free-flyer model, ``pin.buildReducedModel``) is constant in the body frame, so
+  a = M^-1 (F - v x* M v) batches over any number of states. The state is the paper's 12 base states
+  [p, ZYX Euler, p_dot, Euler rates]; the input the body force and torque.
+* :class:`AffineBatch`: a system whose f is affine (x_dot = A x + B u + c), e.g. the double
+  integrator; detected by :func:`batched_dynamics`.
+* :class:`LoopBatch`: any other system, one ``f`` call per row (correct, slow).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+
+class AffineBatch:
+    """x_dot = A x + B u + c for many rows at once."""
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, c: np.ndarray):
+        self.A, self.B, self.c = np.asarray(A, float), np.asarray(B, float), np.asarray(c, float)
+        self.nx, self.nu = self.B.shape
+
+    def f_batch(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        return X @ self.A.T + U @ self.B.T + self.c
+
+    def f(self, x, u) -> np.ndarray:
+        return self.f_batch(np.asarray(x, float)[None], np.asarray(u, float)[None])[0]
+
+    def jacobians(self, x, u):
+        return self.A, self.B
+
+
+class LoopBatch:
+    """Any :class:`System`, one call per row."""
+
+    def __init__(self, system):
+        self.system, self.nx, self.nu = system, system.nx, system.nu
+
+    def f_batch(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        return np.array([self.system.f(x, u) for x, u in zip(X, U)]).reshape(X.shape)
+
+    def f(self, x, u):
+        return self.system.f(x, u)
+
+    def jacobians(self, x, u):
+        return self.system.jacobians(x, u)
+
+
+class ProjectedSystem:
+    """The planned coordinates of a bigger system: the others are held at ``x_fixed``/``u_fixed``.
+
+    Only for systems without a dedicated reduced model: the held coordinates' own dynamics are
+    ignored (their rates are not integrated)."""
+
+    def __init__(self, system, planned, inputs, x_fixed, u_fixed):
+        self.system = system
+        self.planned, self.inputs = np.asarray(planned), np.asarray(inputs)
+        self.x_fixed, self.u_fixed = np.asarray(x_fixed, float), np.asarray(u_fixed, float)
+        self.nx, self.nu = self.planned.size, self.inputs.size
+
+    def _embed(self, x, u):
+        xf, uf = self.x_fixed.copy(), self.u_fixed.copy()
+        xf[self.planned], uf[self.inputs] = x, u
+        return xf, uf
+
+    def f(self, x, u):
+        return self.system.f(*self._embed(x, u))[self.planned]
+
+    def f_batch(self, X, U):
+        return np.array([self.f(x, u) for x, u in zip(X, U)]).reshape(X.shape)
+
+    def jacobians(self, x, u):
+        A, B = self.system.jacobians(*self._embed(x, u))
+        return A[np.ix_(self.planned, self.planned)], B[np.ix_(self.planned, self.inputs)]
+
+
+class LockedArmBase:
+    """The free-flyer base with its arm locked at ``joints``: 12 states, 6 inputs, vectorised.
+
+    ``M`` is the 6x6 spatial inertia of the whole (rigid) robot about the base frame origin, in the
+    base frame, with pinocchio's ordering (linear first)."""
+
+    nx, nu = 12, 6
+
+    def __init__(self, robot, joints=None):
+        import pinocchio as pin
+
+        model = robot.pin_model
+        q = pin.neutral(model)
+        if joints is not None:
+            q[7:] = np.asarray(joints, float)
+        locked = list(range(2, model.njoints))
+        reduced = pin.buildReducedModel(model, locked, q) if locked else pin.Model(model)
+        reduced.gravity = pin.Motion.Zero()
+        self.reduced_model = reduced
+        data = reduced.createData()
+        M = pin.crba(reduced, data, pin.neutral(reduced))
+        self.M = np.triu(M) + np.triu(M, 1).T
+        self.Minv = np.linalg.inv(self.M)
+        self.joints = np.array(q[7:])
+
+    def f_batch(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        # Written per component on (m,) columns: numpy's cross/einsum/solve cost more than the
+        # arithmetic at these sizes.
+        X = np.asarray(X, float)
+        cr, sr = np.cos(X[:, 3]), np.sin(X[:, 3])
+        cp, sp = np.cos(X[:, 4]), np.sin(X[:, 4])
+        cy, sy = np.cos(X[:, 5]), np.sin(X[:, 5])
+        R = ((cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+             (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+             (-sp, cp * sr, cp * cr))
+        pd = (X[:, 6], X[:, 7], X[:, 8])
+        rd, ptd, yd = X[:, 9], X[:, 10], X[:, 11]
+        vl = tuple(R[0][i] * pd[0] + R[1][i] * pd[1] + R[2][i] * pd[2] for i in range(3))  # R' p_dot
+        w = (rd - sp * yd, cr * ptd + sr * cp * yd, -sr * ptd + cr * cp * yd)             # E eta_dot
+        v = vl + w
+        M = self.M
+        h = tuple(sum(M[i, j] * v[j] for j in range(6) if M[i, j] != 0.0) for i in range(6))
+        hl, ha = h[:3], h[3:]
+        wxhl, vxhl, wxha = _cross(w, hl), _cross(vl, hl), _cross(w, ha)
+        U = np.asarray(U, float)
+        rhs = [U[:, i] - wxhl[i] for i in range(3)] + [U[:, 3 + i] - vxhl[i] - wxha[i] for i in range(3)]
+        Mi = self.Minv
+        a = tuple(sum(Mi[i, j] * rhs[j] for j in range(6)) for i in range(6))
+        wxv = _cross(w, vl)
+        acc = tuple(a[i] + wxv[i] for i in range(3))
+        # E_dot eta_dot (E_dot = dE/droll roll_dot + dE/dpitch pitch_dot)
+        e0 = -cp * ptd * yd
+        e1 = rd * (-sr * ptd + cr * cp * yd) - ptd * sr * sp * yd
+        e2 = rd * (-cr * ptd - sr * cp * yd) - ptd * cr * sp * yd
+        b0, b1, b2 = a[3] - e0, a[4] - e1, a[5] - e2
+        tp = sp / cp
+        out = np.empty_like(X)
+        out[:, 0:6] = X[:, 6:12]
+        for i in range(3):
+            out[:, 6 + i] = R[i][0] * acc[0] + R[i][1] * acc[1] + R[i][2] * acc[2]
+        out[:, 9] = b0 + sr * tp * b1 + cr * tp * b2          # E^-1 in closed form
+        out[:, 10] = cr * b1 - sr * b2
+        out[:, 11] = (sr * b1 + cr * b2) / cp
+        return out
+
+    def f(self, x, u) -> np.ndarray:
+        return self.f_batch(np.asarray(x, float)[None], np.asarray(u, float)[None])[0]
+
+    def jacobians(self, x, u, eps: float = 1e-6):
+        """Central differences, all 2 (n + m) perturbations in one batched call."""
+        return batched_fd_jacobians(self.f_batch, np.asarray(x, float), np.asarray(u, float), eps)
+
+
+def batched_fd_jacobians(f_batch, x: np.ndarray, u: np.ndarray, eps: float = 1e-6):
+    n, m = x.size, u.size
+    hx = eps * np.maximum(1.0, np.abs(x))
+    hu = eps * np.maximum(1.0, np.abs(u))
+    X = np.repeat(x[None], 2 * (n + m), axis=0)
+    U = np.repeat(u[None], 2 * (n + m), axis=0)
+    idx = np.arange(n)
+    X[idx, idx] += hx
+    X[n + idx, idx] -= hx
+    jdx = np.arange(m)
+    U[2 * n + jdx, jdx] += hu
+    U[2 * n + m + jdx, jdx] -= hu
+    F = f_batch(X, U)
+    A = ((F[:n] - F[n:2 * n]) / (2 * hx[:, None])).T
+    B = ((F[2 * n:2 * n + m] - F[2 * n + m:]) / (2 * hu[:, None])).T
+    return A, B
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def rotations_batch(eul: np.ndarray) -> np.ndarray:
+    """(m, 3, 3) R = Rz(yaw) Ry(pitch) Rx(roll) for (m, 3) ZYX Euler angles."""
+    cr, sr = np.cos(eul[:, 0]), np.sin(eul[:, 0])
+    cp, sp = np.cos(eul[:, 1]), np.sin(eul[:, 1])
+    cy, sy = np.cos(eul[:, 2]), np.sin(eul[:, 2])
+    R = np.empty((eul.shape[0], 3, 3))
+    R[:, 0, 0] = cy * cp
+    R[:, 0, 1] = cy * sp * sr - sy * cr
+    R[:, 0, 2] = cy * sp * cr + sy * sr
+    R[:, 1, 0] = sy * cp
+    R[:, 1, 1] = sy * sp * sr + cy * cr
+    R[:, 1, 2] = sy * sp * cr - cy * sr
+    R[:, 2, 0] = -sp
+    R[:, 2, 1] = cp * sr
+    R[:, 2, 2] = cp * cr
+    return R
+
+
+def batched_dynamics(system, *, check_affine: bool = True, rng_seed: int = 0):
+    """An object with ``f_batch``, ``f``, ``jacobians``, ``nx``, ``nu`` for ``system``."""
+    if hasattr(system, "f_batch"):
+        return system
+    if check_affine:
+        affine = _as_affine(system, np.random.default_rng(rng_seed))
+        if affine is not None:
+            return affine
+    return LoopBatch(system)
+
+
+def _as_affine(system, rng) -> AffineBatch | None:
+    """An :class:`AffineBatch` if the Jacobians are the same at three random points and f is affine."""
+    pts = [(rng.normal(size=system.nx), rng.normal(size=system.nu)) for _ in range(3)]
+    jac = [system.jacobians(x, u) for x, u in pts]
+    A, B = (np.asarray(m, float) for m in jac[0])
+    if not all(np.allclose(a, A, atol=1e-9) and np.allclose(b, B, atol=1e-9) for a, b in jac[1:]):
+        return None
+    c = system.f(*pts[0]) - A @ pts[0][0] - B @ pts[0][1]
+    for x, u in pts[1:]:
+        if not np.allclose(system.f(x, u), A @ x + B @ u + c, atol=1e-9):
+            return None
+    return AffineBatch(A, B, c)

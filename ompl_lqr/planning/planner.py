@@ -1,0 +1,454 @@
+"""LQR-RRT* (the paper's seven components) as an OMPL planner written in Python.
+
+Each component is its own method: :meth:`LQRRRTstar.sample` (random sampling with goal bias),
+:meth:`nearest` (argmin of the LQR cost-to-go about the sample), :meth:`extend` (LQR steer,
+truncated at the step budget and at the first collision), :meth:`near` (the nodes within
+gamma (log n / n)^(1/n_x) in the LQR metric, or the k nearest), :meth:`choose_parent` (lowest
+cost-to-come through an LQR steering that reaches the new node), :meth:`collision_free` (every
+steered trajectory, at a resolution finer than the smallest keep-out) and :meth:`rewire`.
+
+The tree lives in preallocated numpy arrays grown by doubling; nearest/near are one vectorised
+expression over all nodes, and all candidate parents (and all rewiring candidates) are steered in
+one vectorised rollout.
+
+OMPL 2.0.1 limits (notes): ``params()``/progress properties cannot be declared from Python, so the
+parameters are Python properties plus :meth:`parameters`, progress is :meth:`progress`; the tree is
+:meth:`tree` / :meth:`fill_planner_data` (``getPlannerData`` must not be overridden).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+
+from ..errors import InputError, OmplLqrError
+from ..trajectory import Trajectory
+from .space import LQRSpace
+from .validity import PositionChecker
+
+
+class LQRRRTstar(ob.Planner):
+    """LQR-RRT* on an :class:`LQRSpace`, collision checks by a :class:`PositionChecker`.
+
+    Parameters: ``goal_bias`` (probability of sampling the goal), ``gamma`` (near radius constant
+    in the LQR metric; None uses the k-nearest rule), ``k_nearest`` (fixed k; None with gamma None
+    gives k = ceil(e (1 + 1/n_x) log n)), ``max_near`` (cap on the near set), ``max_candidates``
+    (how many near nodes, best estimate first, are actually steered in choose-parent/rewire),
+    ``seed`` (numpy sampling; reset by :meth:`clear`), ``stop_on_first`` (return at the first exact
+    solution instead of improving until the termination condition).
+    """
+
+    def __init__(self, si, space: LQRSpace, checker: PositionChecker, *, goal_bias: float = 0.05,
+                 gamma: float | None = None, k_nearest: int | None = None, max_near: int = 30,
+                 max_candidates: int = 10, seed: int = 0, stop_on_first: bool = False,
+                 name: str = "LQRRRTstar"):
+        super().__init__(si, name)
+        self.space, self.checker = space, checker
+        self.goal_bias = goal_bias
+        self.gamma = gamma
+        self.k_nearest = k_nearest
+        self.max_near = max_near
+        self.max_candidates = max_candidates
+        self.seed = seed
+        self.stop_on_first = bool(stop_on_first)
+        self._reset()
+
+    # ------------------------------------------------------------------ parameters
+    @property
+    def goal_bias(self) -> float:
+        return self._goal_bias
+
+    @goal_bias.setter
+    def goal_bias(self, value: float) -> None:
+        if not 0.0 <= float(value) <= 1.0:
+            raise InputError("goal_bias", value, "must be a probability in [0, 1]")
+        self._goal_bias = float(value)
+
+    @property
+    def gamma(self) -> float | None:
+        return self._gamma
+
+    @gamma.setter
+    def gamma(self, value) -> None:
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise InputError("gamma", value, "must be a positive number (or None for k-nearest)")
+        self._gamma = None if value is None else float(value)
+
+    @property
+    def k_nearest(self) -> int | None:
+        return self._k_nearest
+
+    @k_nearest.setter
+    def k_nearest(self, value) -> None:
+        if value is not None and int(value) < 1:
+            raise InputError("k_nearest", value, "must be >= 1 (or None)")
+        self._k_nearest = None if value is None else int(value)
+
+    @property
+    def max_near(self) -> int:
+        return self._max_near
+
+    @max_near.setter
+    def max_near(self, value) -> None:
+        if int(value) < 1:
+            raise InputError("max_near", value, "must be >= 1")
+        self._max_near = int(value)
+
+    @property
+    def max_candidates(self) -> int:
+        return self._max_candidates
+
+    @max_candidates.setter
+    def max_candidates(self, value) -> None:
+        if int(value) < 1:
+            raise InputError("max_candidates", value, "must be >= 1")
+        self._max_candidates = int(value)
+
+    @property
+    def seed(self) -> int:
+        return self._seed
+
+    @seed.setter
+    def seed(self, value) -> None:
+        self._seed = int(value)
+        self.rng = np.random.default_rng(self._seed)
+
+    def parameters(self) -> dict:
+        """Every tunable, with the space's (dt, steer_steps, Q, R) — OMPL's params() stand-in."""
+        sp = self.space
+        return {"goal_bias": self.goal_bias, "gamma": self.gamma, "k_nearest": self.k_nearest,
+                "max_near": self.max_near, "max_candidates": self.max_candidates, "seed": self.seed,
+                "stop_on_first": self.stop_on_first, "dt": sp.dt, "steer_steps": sp.steer_steps,
+                "reach_tolerance": sp.reach_tolerance, "Q": np.diag(sp.Q).tolist(), "R": np.diag(sp.R).tolist()}
+
+    def progress(self) -> dict:
+        """OMPL's progress properties stand-in: iterations, nodes, best cost, solutions, timings."""
+        return {"iterations": self.iterations, "nodes": self.n, "best_cost": self.best_cost,
+                "solutions": self.solutions_found, "first_solution_time": self.first_solution_time,
+                "rewires": self.rewires, "linearizations": self.space.linearizations}
+
+    # ------------------------------------------------------------------ tree storage
+    def _reset(self) -> None:
+        d, m = self.space.nx, self.space.nu
+        cap = 1024
+        self.X = np.empty((cap, d))
+        self.parent = np.full(cap, -1, dtype=np.int64)
+        self.cost = np.empty(cap)
+        self.S = np.empty((cap, d, d))
+        self.K = np.empty((cap, m, d))
+        self.at_goal = np.zeros(cap, bool)
+        self.goal_distance = np.full(cap, np.inf)
+        self.edges: list = []          # per node: (states (k+1, d), controls (k, nu)) from its parent
+        self.children: list = []
+        self.n = 0
+        self.iterations = 0
+        self.rewires = 0
+        self.solutions_found = 0
+        self.best_cost = math.inf
+        self.best_node = -1
+        self.first_solution_time = None
+        self._keep_states: list = []   # OMPL states referenced by reported paths / planner data
+        self._goal_x = None
+        self.rng = np.random.default_rng(self._seed)
+
+    def clear(self) -> None:
+        """Forget the tree and restart the sampler from ``seed`` (SimpleSetup.clear, Benchmark)."""
+        super().clear()
+        self._reset()
+
+    def _grow(self) -> None:
+        cap = 2 * self.X.shape[0]
+        for name in ("X", "parent", "cost", "S", "K", "at_goal", "goal_distance"):
+            old = getattr(self, name)
+            new = np.empty((cap,) + old.shape[1:], old.dtype)
+            new[: self.n] = old[: self.n]
+            setattr(self, name, new)
+
+    def _add_node(self, x, parent: int, cost: float, local, edge) -> int:
+        if self.n == self.X.shape[0]:
+            self._grow()
+        i = self.n
+        self.X[i], self.parent[i], self.cost[i] = x, parent, cost
+        self.S[i], self.K[i] = local.S, local.K
+        self.at_goal[i], self.goal_distance[i] = False, np.inf
+        self.edges.append(edge)
+        self.children.append([])
+        if parent >= 0:
+            self.children[parent].append(i)
+        self.n += 1
+        return i
+
+    def tree(self) -> dict:
+        """The tree as arrays: states (n, d), parent (n,) (-1 at the root), cost (n,), at_goal (n,)."""
+        n = self.n
+        return {"states": self.X[:n].copy(), "parent": self.parent[:n].copy(), "cost": self.cost[:n].copy(),
+                "at_goal": self.at_goal[:n].copy()}
+
+    # ------------------------------------------------------------------ the seven components
+    def sample(self) -> np.ndarray:
+        """Random sampling: uniform in the space's bounds, the goal with probability goal_bias."""
+        if self._goal_x is not None and self.rng.random() < self.goal_bias:
+            return self._goal_x.copy()
+        return self.space.sample_uniform(self.rng)
+
+    def nearest(self, x_rand, local) -> int:
+        """argmin over all nodes of the LQR cost-to-go to x_rand (one vectorised evaluation)."""
+        return int(np.argmin(self.space.cost_to_go(self.X[: self.n], x_rand, local)))
+
+    def extend(self, i_near: int, x_rand, local):
+        """LQR steer from node i_near towards x_rand (step budget), cut before the first collision.
+        Returns (states, controls, reached) or None when not even one step is free."""
+        out = self.space.steer_batch(self.X[i_near][None], x_rand[None], local.K[None], local.S[None])
+        states, controls = out.trajectory(0)
+        first = int(self.checker.first_collision(states))
+        if first <= 0:
+            return None
+        full = first == states.shape[0] - 1
+        return states[: first + 1].copy(), controls[:first].copy(), bool(out.reached[0]) and full
+
+    def near(self, x_new, local) -> np.ndarray:
+        """Near nodes: V_new(x') <= gamma (log n / n)^(1/n_x), or the k nearest; at most max_near."""
+        n = self.n
+        V = self.space.cost_to_go(self.X[:n], x_new, local)
+        if self.gamma is not None:
+            radius = self.gamma * (math.log(n + 1) / (n + 1)) ** (1.0 / self.space.nx)
+            idx = np.flatnonzero(V <= radius)
+        else:
+            k = self.k_nearest or int(math.ceil(math.e * (1.0 + 1.0 / self.space.nx) * math.log(n + 1)))
+            k = min(k, n)
+            idx = np.argpartition(V, k - 1)[:k] if k < n else np.arange(n)
+        if idx.size > self.max_near:
+            idx = idx[np.argpartition(V[idx], self.max_near - 1)[: self.max_near]]
+        return idx
+
+    def choose_parent(self, x_new, local, near: np.ndarray, fallback):
+        """Lowest cost-to-come through an LQR steering that reaches x_new and is collision-free.
+        ``fallback`` = (i_near, states, controls): the extension edge itself (always valid).
+        Returns (parent, edge_cost, states, controls)."""
+        i_near, fb_states, fb_controls = fallback
+        best = (i_near, self.space.edge_cost(fb_states, fb_controls, x_new), fb_states, fb_controls)
+        cand = near[near != i_near]
+        if cand.size:
+            est = self.cost[cand] + self.space.cost_to_go(self.X[cand], x_new, local)
+            cand = cand[np.argsort(est)[: self.max_candidates]]
+            cand = cand[self.cost[cand] < self.cost[i_near] + best[1]]
+        if cand.size == 0:
+            return best
+        m = cand.size
+        out = self.space.steer_batch(self.X[cand], np.repeat(x_new[None], m, 0),
+                                     np.repeat(local.K[None], m, 0), np.repeat(local.S[None], m, 0))
+        ok = out.reached & self.collision_free(out.states)
+        total = np.where(ok, self.cost[cand] + out.cost, np.inf)
+        j = int(np.argmin(total))
+        if total[j] < self.cost[i_near] + best[1]:
+            xs, us = out.trajectory(j)
+            return int(cand[j]), float(out.cost[j]), xs.copy(), us.copy()
+        return best
+
+    def collision_free(self, states) -> np.ndarray:
+        """(m,) collision check of steered trajectories (m, N+1, d) at the checker's resolution."""
+        return self.checker.trajectories_free(states)
+
+    def rewire(self, i_new: int, near: np.ndarray) -> int:
+        """Reconnect near nodes through the new node when its LQR steering to them is cheaper."""
+        cand = near[(near != self.parent[i_new]) & (near != i_new)]
+        if cand.size == 0:
+            return 0
+        x_new, c_new = self.X[i_new], self.cost[i_new]
+        est = c_new + LQRSpace.cost_to_go_each(x_new, self.X[cand], self.S[cand])
+        gain = self.cost[cand] - est
+        cand = cand[gain > 0]
+        if cand.size == 0:
+            return 0
+        cand = cand[np.argsort(-gain[gain > 0])[: self.max_candidates]]
+        m = cand.size
+        out = self.space.steer_batch(np.repeat(x_new[None], m, 0), self.X[cand], self.K[cand], self.S[cand])
+        new_cost = c_new + out.cost
+        better = out.reached & (new_cost < self.cost[cand])
+        if not better.any():
+            return 0
+        better &= self.collision_free(out.states)
+        count = 0
+        for k in np.flatnonzero(better):
+            j = int(cand[k])
+            if new_cost[k] >= self.cost[j]:
+                continue
+            xs, us = out.trajectory(k)
+            self.children[self.parent[j]].remove(j)
+            self.parent[j] = i_new
+            self.children[i_new].append(j)
+            self.edges[j] = (xs.copy(), us.copy())
+            self._shift_subtree(j, new_cost[k] - self.cost[j])
+            count += 1
+        self.rewires += count
+        return count
+
+    def _shift_subtree(self, root: int, delta: float) -> None:
+        stack = [root]
+        while stack:
+            j = stack.pop()
+            self.cost[j] += delta
+            stack.extend(self.children[j])
+
+    # ------------------------------------------------------------------ one iteration
+    def iterate(self) -> bool:
+        """One LQR-RRT* iteration; True when a node was added."""
+        self.iterations += 1
+        x_rand = self.sample()
+        try:
+            loc_rand = self.space.local(x_rand)
+        except OmplLqrError:
+            return False  # the model is not stabilisable there (e.g. near the Euler singularity)
+        i_near = self.nearest(x_rand, loc_rand)
+        ext = self.extend(i_near, x_rand, loc_rand)
+        if ext is None:
+            return False
+        states, controls, reached = ext
+        x_new = states[-1]
+        try:
+            loc_new = loc_rand if reached else self.space.local(x_new)
+        except OmplLqrError:
+            return False
+        near = self.near(x_new, loc_new)
+        parent, edge_cost, xs, us = self.choose_parent(x_new, loc_new, near, (i_near, states, controls))
+        i_new = self._add_node(x_new, parent, self.cost[parent] + edge_cost, loc_new, (xs, us))
+        self.rewire(i_new, near)
+        self._check_goal(i_new)
+        return True
+
+    # ------------------------------------------------------------------ goal
+    def _goal_setup(self, goal, si) -> None:
+        self._goal = goal
+        self._goal_x = None
+        target = getattr(goal, "target", None)
+        if target is not None:
+            self._goal_x = np.asarray(target, float)
+        elif isinstance(goal, ob.GoalState):
+            self._goal_x = self.space.to_numpy(goal.getState())
+        elif isinstance(goal, ob.GoalSampleableRegion):
+            s = si.allocState()
+            goal.sampleGoal(s)
+            self._goal_x = self.space.to_numpy(s)
+        self._tmp_state = si.allocState()
+
+    def _check_goal(self, i: int) -> None:
+        fn = getattr(self._goal, "distances", None)
+        if fn is not None:
+            sat, dist = fn(self.X[i][None])
+            sat, dist = bool(sat[0]), float(dist[0])
+        else:
+            self.space.set_state(self._tmp_state, self.X[i])
+            sat, dist = self._goal.isSatisfiedWithDistance(self._tmp_state)
+        self.at_goal[i], self.goal_distance[i] = sat, dist
+
+    def _best_goal_node(self) -> int:
+        idx = np.flatnonzero(self.at_goal[: self.n])
+        return int(idx[np.argmin(self.cost[idx])]) if idx.size else -1
+
+    # ------------------------------------------------------------------ solution
+    def node_path(self, i: int) -> list[int]:
+        """Node indices root -> i."""
+        chain = []
+        while i >= 0:
+            chain.append(i)
+            i = int(self.parent[i])
+        return chain[::-1]
+
+    def dense_path(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """The LQR trajectory root -> node i: states (N+1, d), controls (N, nu) at step dt."""
+        chain = self.node_path(i)
+        xs = [self.X[chain[0]][None]]
+        us = [np.zeros((0, self.space.nu))]
+        for j in chain[1:]:
+            ex, eu = self.edges[j]
+            xs.append(ex[1:])
+            us.append(eu)
+        return np.vstack(xs), np.vstack(us)
+
+    def solution_trajectory(self, i: int | None = None) -> Trajectory:
+        """The dynamically feasible LQR trajectory of the best solution (or node i), kind "planned"."""
+        i = self.best_node if i is None else i
+        if i is None or i < 0:
+            raise OmplLqrError("no solution yet: call solve() first")
+        xs, us = self.dense_path(i)
+        return self.space.to_trajectory(xs, us, {"planner": self.getName(), "cost": float(self.cost[i]),
+                                                 "nodes": self.node_path(i)})
+
+    def _path(self, si, i: int):
+        xs, _ = self.dense_path(i)
+        states = [self.space.new_state(si, x) for x in xs]
+        self._keep_states.append(states)
+        return og.PathGeometric(si, states)
+
+    def _report(self, si, pdef, i: int, approximate: bool, difference: float) -> None:
+        pdef.addSolutionPath(self._path(si, i), approximate, float(difference), self.getName())
+
+    # ------------------------------------------------------------------ OMPL entry point
+    def solve(self, ptc):
+        si, pdef = self.getSpaceInformation(), self.getProblemDefinition()
+        t0 = time.perf_counter()
+        if self.n == 0:
+            pis = self.getPlannerInputStates()
+            pis.restart()
+            st = pis.nextStart()
+            if st is None:
+                return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
+            x0 = self.space.to_numpy(st)
+            if not self.checker.states_free(x0[None])[0]:
+                return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
+            try:
+                loc0 = self.space.local(x0)
+            except OmplLqrError:
+                return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
+            self._goal_setup(pdef.getGoal(), si)
+            self._add_node(x0, -1, 0.0, loc0, (x0[None].copy(), np.zeros((0, self.space.nu))))
+            self._check_goal(0)
+        else:
+            self._goal_setup(pdef.getGoal(), si)
+        reported = self.best_cost
+        while not ptc():
+            self.iterate()
+            best = self._best_goal_node()
+            if best >= 0 and self.cost[best] < reported - 1e-12:
+                reported = float(self.cost[best])
+                self.best_node, self.best_cost = best, reported
+                self.solutions_found += 1
+                if self.first_solution_time is None:
+                    self.first_solution_time = time.perf_counter() - t0
+                self._report(si, pdef, best, False, 0.0)
+                if self.stop_on_first:
+                    break
+        best = self._best_goal_node()
+        if best >= 0:
+            self.best_node, self.best_cost = best, float(self.cost[best])
+            if self.cost[best] < reported - 1e-12:
+                self._report(si, pdef, best, False, 0.0)
+            return ob.PlannerStatus(ob.PlannerStatus.EXACT_SOLUTION)
+        if self.n <= 1:
+            return ob.PlannerStatus(ob.PlannerStatus.TIMEOUT)
+        closest = int(np.argmin(self.goal_distance[: self.n]))
+        self.best_node = closest
+        self._report(si, pdef, closest, True, float(self.goal_distance[closest]))
+        return ob.PlannerStatus(ob.PlannerStatus.APPROXIMATE_SOLUTION)
+
+    # ------------------------------------------------------------------ planner data
+    def fill_planner_data(self, pd) -> None:
+        """Vertices (start, goal-satisfying, others) and parent->child edges into ``pd``.
+        (Not named getPlannerData: overriding that aborts the process in OMPL 2.0.1.)"""
+        si = self.getSpaceInformation()
+        states = [self.space.new_state(si, x) for x in self.X[: self.n]]
+        self._keep_states.append(states)  # PlannerDataVertex does not copy its state
+        index = []
+        for i, s in enumerate(states):
+            v = ob.PlannerDataVertex(s)
+            if i == 0:
+                index.append(pd.addStartVertex(v))
+            elif self.at_goal[i]:
+                index.append(pd.addGoalVertex(v))
+            else:
+                index.append(pd.addVertex(v))
+        for i in range(1, self.n):
+            pd.addEdge(index[int(self.parent[i])], index[i])

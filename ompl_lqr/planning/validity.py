@@ -1,0 +1,171 @@
+"""Collision checking of planned states and motions against a scene's keep-outs.
+
+The robot is a ball around its base centre; the keep-outs (``ompl_lqr.scene.KeepOuts`` or any
+object with ``is_free(points (N, 3), t=None) -> (N,) bool`` and ``smallest_length()`` or
+``smallest_semi_axis()``) are already grown by that ball, so a check is a point test on the base
+position. Motions are checked at a resolution finer than the smallest keep-out length: the paper's
+tunnelling warning (a step longer than an obstacle can jump over it). Every check of a motion or
+trajectory is one vectorised ``is_free`` call over all interpolated points.
+
+* :class:`PositionChecker`: the numpy checker (states, motions, batches of trajectories).
+* :class:`ValidityChecker` (``ob.StateValidityChecker``) and :class:`MotionValidator`
+  (``ob.MotionValidator``): the same checks for OMPL; :func:`install` sets both on a
+  SpaceInformation. Obstacles are static here (moving obstacles are checked at t = None).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from ompl import base as ob
+
+from ..checks import as_array
+from ..errors import InputError
+
+
+def smallest_length(keepouts) -> float:
+    """The keep-outs' smallest characteristic length (inf without obstacles)."""
+    for name in ("smallest_length", "smallest_semi_axis"):
+        fn = getattr(keepouts, name, None)
+        if fn is not None:
+            return float(fn())
+    raise InputError("keepouts", type(keepouts).__name__, "needs smallest_length() or smallest_semi_axis()")
+
+
+class PositionChecker:
+    """Point, motion and trajectory checks of planned states on their position coordinates.
+
+    ``position_indices``: where the base position sits in a planned state (fewer than 3 indices
+    are padded with ``pad`` for the missing axes, e.g. a planar system at z = 0).
+    ``workspace``: (low (3,), high (3,)) the position must stay in (None: no box).
+    ``resolution``: motion-check step [m]; default ``fraction`` x the smallest keep-out length
+    (never above ``max_resolution``).
+    """
+
+    def __init__(self, keepouts, position_indices=(0, 1, 2), workspace=None, resolution: float | None = None,
+                 fraction: float = 0.5, max_resolution: float = 0.1, pad=(0.0, 0.0, 0.0)):
+        self.keepouts = keepouts
+        self.position_indices = np.asarray(position_indices, dtype=int)
+        if not 1 <= self.position_indices.size <= 3:
+            raise InputError("position_indices", position_indices, "need 1 to 3 indices")
+        self.pad = np.asarray(pad, float)
+        if workspace is None:
+            self.low, self.high = np.full(3, -np.inf), np.full(3, np.inf)
+        else:
+            self.low = as_array(workspace[0], "workspace.low", (3,))
+            self.high = as_array(workspace[1], "workspace.high", (3,))
+        smallest = smallest_length(keepouts) if keepouts is not None else math.inf
+        if resolution is None:
+            resolution = min(fraction * smallest, max_resolution)
+        if not (np.isfinite(resolution) and resolution > 0):
+            raise InputError("resolution", resolution, "must be a positive length in metres")
+        if resolution >= smallest:
+            raise InputError("resolution", resolution,
+                             f"must be finer than the smallest keep-out length {smallest:g} m (tunnelling)")
+        self.resolution = float(resolution)
+        self.smallest = smallest
+        self.point_checks = 0
+
+    # ------------------------------------------------------------------ points
+    def positions(self, X) -> np.ndarray:
+        """(..., 3) base positions of planned states (..., d)."""
+        X = np.asarray(X, float)
+        out = np.broadcast_to(self.pad, X.shape[:-1] + (3,)).copy()
+        out[..., : self.position_indices.size] = X[..., self.position_indices]
+        return out
+
+    def points_free(self, P) -> np.ndarray:
+        """(N,) True where positions (N, 3) are inside the workspace and clear of every keep-out."""
+        P = np.asarray(P, float).reshape(-1, 3)
+        ok = np.all((P >= self.low) & (P <= self.high), axis=1)
+        self.point_checks += P.shape[0]
+        if self.keepouts is not None and ok.any():
+            ok[ok] = np.asarray(self.keepouts.is_free(P[ok]), bool).reshape(-1)
+        return ok
+
+    def states_free(self, X) -> np.ndarray:
+        X = np.atleast_2d(np.asarray(X, float))
+        return self.points_free(self.positions(X))
+
+    # ------------------------------------------------------------------ motions
+    def segments_free(self, A, B) -> np.ndarray:
+        """(S,) for S straight position segments A[i] -> B[i] (each (S, 3)), end points included,
+        sampled every ``resolution`` metres (or finer), all in one checker call."""
+        A = np.asarray(A, float).reshape(-1, 3)
+        B = np.asarray(B, float).reshape(-1, 3)
+        if A.shape[0] == 0:
+            return np.ones(0, bool)
+        D = B - A
+        longest = float(np.sqrt((D * D).sum(axis=1)).max())
+        n = max(1, int(math.ceil(longest / self.resolution)))
+        s = np.linspace(0.0, 1.0, n + 1)
+        pts = A[:, None, :] + D[:, None, :] * s[None, :, None]
+        return self.points_free(pts.reshape(-1, 3)).reshape(A.shape[0], n + 1).all(axis=1)
+
+    def motion_free(self, a, b) -> bool:
+        """The straight motion between two planned states."""
+        pa, pb = self.positions(np.asarray(a, float)), self.positions(np.asarray(b, float))
+        return bool(self.segments_free(pa[None], pb[None])[0])
+
+    def first_collision(self, states) -> np.ndarray:
+        """For trajectories (m, N+1, d) (or one (N+1, d)): per trajectory the index of the first
+        segment k (states k -> k+1) that collides, N if none; a colliding start gives -1."""
+        X = np.asarray(states, float)
+        single = X.ndim == 2
+        X = X[None] if single else X
+        m, n1 = X.shape[:2]
+        P = self.positions(X)
+        start_ok = self.points_free(P[:, 0])
+        if n1 == 1:
+            out = np.where(start_ok, 0, -1)
+        else:
+            seg = self.segments_free(P[:, :-1].reshape(-1, 3), P[:, 1:].reshape(-1, 3)).reshape(m, n1 - 1)
+            first = np.where(seg.all(axis=1), n1 - 1, np.argmin(seg, axis=1))
+            out = np.where(start_ok, first, -1)
+        return out[0] if single else out
+
+    def trajectories_free(self, states) -> np.ndarray:
+        """(m,) True where the whole trajectory (m, N+1, d) is collision-free."""
+        X = np.asarray(states, float)
+        return self.first_collision(X) == X.shape[-2] - 1
+
+
+class ValidityChecker(ob.StateValidityChecker):
+    """OMPL state validity: the base position (robot ball) is inside the workspace and free."""
+
+    def __init__(self, si, space, checker: PositionChecker):
+        super().__init__(si)
+        self.space, self.checker = space, checker
+
+    def isValid(self, state) -> bool:
+        return bool(self.checker.states_free(self.space.to_numpy(state)[None])[0])
+
+    def clearance(self, state) -> float:
+        fn = getattr(self.checker.keepouts, "clearance", None)
+        if fn is None:
+            return 0.0
+        return float(np.asarray(fn(self.checker.positions(self.space.to_numpy(state))[None])).reshape(-1)[0])
+
+
+class MotionValidator(ob.MotionValidator):
+    """OMPL motion check of the straight segment s1 -> s2 at the checker's resolution (finer than
+    the smallest keep-out), all interpolated points in one call. The 3-argument C++ overload calls
+    this one and never fills ``lastValid`` (notes, section 1)."""
+
+    def __init__(self, si, space, checker: PositionChecker):
+        super().__init__(si)
+        self.space, self.checker = space, checker
+        self.calls = 0
+
+    def checkMotion(self, s1, s2) -> bool:
+        self.calls += 1
+        return self.checker.motion_free(self.space.to_numpy(s1), self.space.to_numpy(s2))
+
+
+def install(si, space, checker: PositionChecker):
+    """Set our validity checker and motion validator on ``si``; returns both (keep them alive)."""
+    vc, mv = ValidityChecker(si, space, checker), MotionValidator(si, space, checker)
+    si.setStateValidityChecker(vc)
+    si.setMotionValidator(mv)
+    si.setStateValidityCheckingResolution(min(1.0, checker.resolution / max(space.ompl_space().getMaximumExtent(), 1e-9)))
+    return vc, mv
