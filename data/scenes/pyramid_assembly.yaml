@@ -1,0 +1,56 @@
+# The paper's on-orbit assembly (Doerr & Linares, "Simulation Results", Figs. 5-8): Astrobee with a
+# 2-DOF arm fetches 10 ellipsoidal parts from a 3D printer (a cube) and stacks them into a
+# pyramid-like structure (layers of 6, 3 and 1). Schema: ompl_lqr/mission/scenario.py, walkthrough:
+# docs/tutorial.md. `ompl-lqr assemble` with no arguments runs this file.
+name: pyramid_assembly
+description: 10-part pyramid built from parts printed at a cube-shaped 3D printer
+robot: astrobee_arm
+
+bounds:
+  position: {low: [-1.0, -1.5, -1.0], high: [3.5, 1.5, 1.5]}
+  velocity: 0.2            # m/s per axis (Astrobee nominal flight mode)
+  attitude_rate: 0.1745    # rad/s per axis
+
+start: {position: [0.9, -0.9, 0.2], attitude: [0.0, 0.0, 0.0]}
+
+printer:                   # cube keep-out; printed parts wait at `pickup` (part centre)
+  center: [0.0, 0.0, 0.0]
+  size: 0.5
+  pickup: [0.5, 0.0, 0.0]
+
+part:
+  semi_axes: [0.1, 0.1, 0.1]   # physical part [m]
+  mass: 1.0                    # carried by the end-effector while held [kg] (robot.set_payload)
+
+robot_radius: 0.25         # the base is a ball of this radius for the planners (Astrobee flight software)
+safety_factor: 1.2         # the paper's P_obs safety factor: part semi-axes x 1.2, then grown by the ball
+
+structure:                 # the scene module's pyramid helper: 6 + 3 + 1 parts, bottom layer first
+  layout: pyramid
+  base_center: [2.2, 0.0, -0.2]
+  spacing: 0.3             # centre distance of neighbouring parts [m]
+  levels: 3
+
+arm:
+  grasp: [0.785398, 0.0]   # pi/4 rad while holding a part (paper)
+  retract: [0.0, 0.0]      # 0 rad while moving empty
+  move_time: 3.0           # s per arm move
+
+approach:
+  retreat: 0.2             # back-off after a release [m]
+  yaw_candidates: 24
+
+planner:
+  name: lqr_rrtstar
+  time_per_leg: 1.0        # planning budget per leg [s]
+  smoothing: true
+
+controller:
+  name: nmpc
+  dt: 0.1                  # control step [s]
+  horizon: 10              # the paper's N_p
+  settle_time: 2.0         # simulated past the reference's end [s]
+
+checks:
+  placement_tolerance: 0.05   # |end-effector at release - part target| [m]
+  clearance_step: 0.01        # clearance samples at most this far apart along a flown path [m]

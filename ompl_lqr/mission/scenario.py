@@ -1,0 +1,346 @@
+"""The assembly scenario: a YAML file saying what to build, where, with which robot, planner and
+controller (``data/scenes/pyramid_assembly.yaml`` is the paper's 10-part pyramid).
+
+Schema (pydantic v2, unknown keys rejected; every problem raises :class:`~ompl_lqr.errors.SceneError`
+naming the dotted field, e.g. ``structure.parts[3]``, and the offending value)::
+
+    name: pyramid_assembly
+    robot: astrobee_arm                 # shipped robot name
+    bounds: {position: {low: [...], high: [...]}, velocity: 0.2, attitude_rate: 0.1745}
+    start: {position: [x, y, z], attitude: [roll, pitch, yaw]}
+    printer: {center: [...], size: 0.5, pickup: [...]}   # cube keep-out; pickup = where a printed part waits
+    part: {semi_axes: [a, b, c], mass: 1.0}              # each part's physical ellipsoid [m] and mass [kg]
+    robot_radius: 0.25                  # the base is a ball of this radius (planners' model)
+    safety_factor: 1.2                  # the paper's P_obs safety factor: semi-axes times this, then + ball
+    structure: {layout: pyramid, base_center: [...], spacing: 0.3, levels: 3}   # or parts: [[x,y,z], ...]
+    arm: {grasp: [0.785398, 0.0], retract: [0.0, 0.0], move_time: 3.0}
+    approach: {retreat: 0.2, yaw_candidates: 24}
+    planner: {name: lqr_rrtstar, time_per_leg: 1.0, options: {}}
+    controller: {name: nmpc, dt: 0.1, horizon: 10, options: {}}
+    checks: {placement_tolerance: 0.05, clearance_step: 0.01}
+
+How the robot meets a part (:meth:`Scenario.tasks`): the end-effector with the arm at ``arm.grasp``
+sits at a fixed offset ``o`` from the base centre (body frame). A part is grasped or placed with the
+base at ``target - Rz(yaw) o``, roll = pitch = 0 (far from the Euler singularity); the yaw is the one
+of ``approach.yaw_candidates`` evenly spaced angles that leaves the base farthest from every keep-out
+active then (placed parts, printer), so the robot reaches in from outside the structure. After a
+release the base backs off ``approach.retreat`` metres along the arm's direction before the part
+becomes a keep-out (at release the base is, unavoidably, inside the part's inflated keep-out).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .. import resources
+from ..errors import InputError, SceneError
+from ..scene import Bounds, EllipsoidSet, Inflation, KeepOuts, MeshKeepOuts, MeshObstacle, Pose, ellipsoid_matrix
+from ..scene import pyramid_layout
+from ..scene.scene import _scene_error  # one translation of pydantic errors for every YAML file
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Vec3 = tuple[Finite, Finite, Finite]
+PositiveVec3 = tuple[Positive, Positive, Positive]
+DEFAULT_SCENARIO = "pyramid_assembly"
+COMFORT = 0.2          # base clearances above this [m] rank equal when choosing an approach yaw
+OUTWARD_WEIGHT = 0.5   # then prefer bases farther (horizontally) from the structure's centre
+LAYER_TOLERANCE = 0.02  # parts whose centres differ by less than this in z share a layer [m]
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PrinterSpec(_Spec):
+    """The 3D printer: a cube keep-out (edge ``size``) and the point where a printed part waits."""
+
+    center: Vec3 = (0.0, 0.0, 0.0)
+    size: Positive = 0.5
+    rpy: Vec3 = (0.0, 0.0, 0.0)
+    pickup: Vec3
+
+    def obstacle(self) -> MeshObstacle:
+        return MeshObstacle.box((self.size,) * 3, self.center, self.rpy, name="printer")
+
+
+class PartSpec(_Spec):
+    """Every part's physical ellipsoid (semi-axes along the world axes) and mass."""
+
+    semi_axes: PositiveVec3 = (0.1, 0.1, 0.1)
+    mass: NonNegative = 1.0
+
+    def matrix(self) -> np.ndarray:
+        return ellipsoid_matrix(self.semi_axes)
+
+
+class StructureSpec(_Spec):
+    """Where the parts go, in assembly order: the pyramid helper's layout, or explicit ``parts``."""
+
+    layout: Literal["pyramid", "explicit"] = "pyramid"
+    base_center: Vec3 = (0.0, 0.0, 0.0)
+    spacing: Positive = 0.3
+    levels: Annotated[int, Field(ge=1, le=6)] = 3
+    parts: list[Vec3] | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.layout == "explicit" and not self.parts:
+            raise ValueError("layout 'explicit' needs a non-empty list of part centres in 'parts'")
+        if self.layout == "pyramid" and self.parts is not None:
+            raise ValueError("give 'parts' only with layout: explicit")
+        return self
+
+    def targets(self) -> np.ndarray:
+        if self.layout == "explicit":
+            return np.asarray(self.parts, dtype=float).reshape(-1, 3)
+        return pyramid_layout(self.base_center, self.spacing, self.levels)
+
+
+class ArmSpec(_Spec):
+    """Arm joint targets: ``grasp`` while holding a part (the paper's pi/4), ``retract`` otherwise."""
+
+    grasp: tuple[Finite, ...] = (float(np.pi / 4), 0.0)
+    retract: tuple[Finite, ...] = (0.0, 0.0)
+    move_time: Positive = 3.0   # seconds for an arm move (grasp, release)
+
+
+class ApproachSpec(_Spec):
+    retreat: Positive = 0.2                               # back-off after a release [m]
+    yaw_candidates: Annotated[int, Field(ge=1, le=360)] = 24
+
+
+class PlannerSettings(_Spec):
+    name: str = "lqr_rrtstar"
+    time_per_leg: Positive = 1.0        # planning budget per leg [s]
+    smoothing: bool = True
+    options: dict[str, Any] = {}        # passed to the planner by name
+
+
+class ControllerSettings(_Spec):
+    name: str = "nmpc"
+    dt: Positive = 0.1
+    horizon: Annotated[int, Field(ge=1, le=200)] = 10
+    settle_time: NonNegative = 2.0     # simulate this long past the reference's end [s]
+    options: dict[str, Any] = {}
+
+
+class ChecksSpec(_Spec):
+    placement_tolerance: Positive = 0.05  # |end-effector at release - part target| [m]
+    clearance_step: Positive = 0.01       # densest spacing of clearance samples along a flown path [m]
+
+
+class Scenario(_Spec):
+    """A validated assembly scenario; build with :meth:`from_yaml`, :meth:`load` or :meth:`from_dict`."""
+
+    name: str
+    description: str = ""
+    robot: str = "astrobee_arm"
+    bounds: Bounds
+    start: Pose
+    printer: PrinterSpec
+    part: PartSpec = PartSpec()
+    robot_radius: NonNegative = 0.25
+    safety_factor: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.2
+    structure: StructureSpec
+    arm: ArmSpec = ArmSpec()
+    approach: ApproachSpec = ApproachSpec()
+    planner: PlannerSettings = PlannerSettings()
+    controller: ControllerSettings = ControllerSettings()
+    checks: ChecksSpec = ChecksSpec()
+
+    @field_validator("robot")
+    @classmethod
+    def _robot_known(cls, robot: str) -> str:
+        if not resources.robot_file(robot).is_file():
+            raise ValueError(f"unknown robot {robot!r} (no {robot}.yaml in {resources.data_dir() / 'robots'})")
+        return robot
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def from_dict(cls, doc: dict, source: str = "<dict>") -> "Scenario":
+        try:
+            return cls.model_validate(doc)
+        except ValidationError as exc:
+            raise _scene_error(exc, source) from None
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "Scenario":
+        path = Path(path)
+        try:
+            doc = yaml.safe_load(path.read_text())
+        except OSError as exc:
+            raise SceneError("scenario", str(path), f"cannot read scenario ({exc.strerror})") from None
+        except yaml.YAMLError as exc:
+            raise SceneError("scenario", str(path), f"not valid YAML ({exc})") from None
+        if not isinstance(doc, dict):
+            raise SceneError("scenario", str(path), "a scenario file must be a YAML mapping")
+        return cls.from_dict(doc, str(path))
+
+    @classmethod
+    def load(cls, name_or_path: str | Path | None = None) -> "Scenario":
+        """A file path, or a shipped scenario by name (default ``pyramid_assembly``)."""
+        name_or_path = DEFAULT_SCENARIO if name_or_path is None else name_or_path
+        path = Path(name_or_path)
+        if path.suffix in (".yaml", ".yml") or path.exists():
+            return cls.from_yaml(path)
+        shipped = resources.scene_file(str(name_or_path))
+        if not shipped.is_file():
+            raise SceneError("scenario", str(name_or_path), "no such file and no shipped scenario of that name")
+        return cls.from_yaml(shipped)
+
+    def to_dict(self) -> dict:
+        return self.model_dump(mode="json")
+
+    # ------------------------------------------------------------------ variations
+    def with_overrides(self, *, parts: int | None = None, planner: str | None = None,
+                       controller: str | None = None, time_per_leg: float | None = None) -> "Scenario":
+        """A copy with command-line overrides applied (``parts``: build only the first N)."""
+        doc = self.to_dict()
+        if parts is not None:
+            n = len(self.targets())
+            if int(parts) != parts or not 1 <= parts <= n:
+                raise InputError("--parts", parts, f"must be an integer in 1..{n} (the structure has {n} parts)")
+            doc["structure"] = {"layout": "explicit", "parts": self.targets()[: int(parts)].tolist()}
+        if planner is not None:
+            doc["planner"]["name"] = planner
+        if controller is not None:
+            doc["controller"]["name"] = controller
+        if time_per_leg is not None:
+            doc["planner"]["time_per_leg"] = time_per_leg
+        return Scenario.from_dict(doc, "command-line overrides")
+
+    # ------------------------------------------------------------------ geometry
+    def targets(self) -> np.ndarray:
+        """(n, 3) part centres in assembly order."""
+        return self.structure.targets()
+
+    def layers(self) -> np.ndarray:
+        """(n,) layer index of each part (0 = bottom), by height."""
+        z = self.targets()[:, 2]
+        levels: list[float] = []
+        for value in np.sort(z):
+            if not levels or value - levels[-1] > LAYER_TOLERANCE:
+                levels.append(float(value))
+        return np.array([int(np.argmin(np.abs(np.asarray(levels) - v))) for v in z], dtype=int)
+
+    def inflation(self) -> Inflation:
+        return Inflation(robot_radius=self.robot_radius, safety_factor=self.safety_factor)
+
+    def initial_keepouts(self) -> KeepOuts:
+        """The keep-outs before any part is placed: the printer cube."""
+        return KeepOuts.build(EllipsoidSet.empty(), MeshKeepOuts([self.printer.obstacle()]), self.inflation())
+
+    def tasks(self, robot) -> list["PartTask"]:
+        """Where the base stands to grasp, place and retreat for each part (see the module doc).
+
+        Raises SceneError naming the part when no yaw leaves the base clear of the keep-outs, when
+        parts overlap, or when a pose leaves the bounds.
+        """
+        grasp, retract = self._joints(robot)
+        offset = robot.end_effector_position(robot.hover_state(joints=grasp))
+        targets = self.targets()
+        _check_parts_apart(targets, self.part.semi_axes)
+        keep = self.initial_keepouts()
+        pickup = np.asarray(self.printer.pickup, dtype=float)
+        if not keep.meshes.is_free(pickup, max(self.part.semi_axes)):
+            raise SceneError("printer.pickup", self.printer.pickup, "the waiting part would overlap the printer cube")
+        yaws = np.linspace(-np.pi, np.pi, self.approach.yaw_candidates, endpoint=False)
+        centre = targets.mean(axis=0)
+        tasks = []
+        for i, target in enumerate(targets):
+            field = f"structure.parts[{i}]"
+            pick_base, pick_yaw = self._reach(pickup, offset, yaws, keep, "printer.pickup", self.printer.center)
+            place_base, place_yaw = self._reach(target, offset, yaws, keep, field, centre)
+            away = place_base - target
+            away[2] = 0.0
+            away /= max(np.linalg.norm(away), 1e-12)
+            retreat_base = place_base + self.approach.retreat * away
+            after = keep.with_part(target, self.part.matrix(), name=f"part_{i}")
+            line = place_base + np.linspace(0.0, 1.0, 21)[:, None] * (retreat_base - place_base)
+            if not np.all(keep.is_free(line)) or not after.is_free(retreat_base):
+                raise SceneError("approach.retreat", self.approach.retreat,
+                                 f"backing off from part {i} does not leave every keep-out "
+                                 f"(blocked by {(after.blocking(retreat_base) or keep.blocking(line[-1])) or '?'})")
+            self._check_in_bounds(retreat_base, field)
+            tasks.append(PartTask(
+                index=i, layer=int(self.layers()[i]), target=target.copy(), pickup=pickup.copy(),
+                pick_state=robot.hover_state(pick_base, (0.0, 0.0, pick_yaw), grasp),
+                place_state=robot.hover_state(place_base, (0.0, 0.0, place_yaw), grasp),
+                retreat_state=robot.hover_state(retreat_base, (0.0, 0.0, place_yaw), retract)))
+            keep = after
+        return tasks
+
+    def start_state(self, robot) -> np.ndarray:
+        x = self.start.state(robot.layout)
+        if self.start.joints is None:
+            x[robot.layout.joints] = self._joints(robot)[1]
+        hit = self.initial_keepouts().blocking(x[robot.layout.position])
+        if hit:
+            raise SceneError("start.position", self.start.position, f"inside keep-out {hit[0]!r}")
+        return x
+
+    def _joints(self, robot) -> tuple[np.ndarray, np.ndarray]:
+        n = robot.layout.n_joints
+        for name in ("grasp", "retract"):
+            if len(getattr(self.arm, name)) != n:
+                raise SceneError(f"arm.{name}", getattr(self.arm, name), f"robot {robot.name} has {n} arm joints")
+        return np.asarray(self.arm.grasp, dtype=float), np.asarray(self.arm.retract, dtype=float)
+
+    def _reach(self, point, offset, yaws, keep: KeepOuts, field: str, away_from) -> tuple[np.ndarray, float]:
+        """The base position and yaw, among ``yaws``, that put the end-effector on ``point``: clear of
+        every keep-out (clearances above ``COMFORT`` count the same) and then as far as possible,
+        horizontally, from ``away_from`` (the structure's or the printer's centre), so the robot
+        reaches in from outside. Ties go to the smallest |yaw|."""
+        c, s = np.cos(yaws), np.sin(yaws)
+        rotated = np.stack([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1],
+                            np.full_like(c, offset[2])], axis=1)
+        bases = np.asarray(point, dtype=float)[None] - rotated
+        clearance = np.atleast_1d(keep.clearance(bases)) if len(keep.names) else np.full(len(yaws), np.inf)
+        inside = np.array([self.bounds.position.contains(b) for b in bases])
+        outward = np.linalg.norm((bases - np.asarray(away_from, dtype=float))[:, :2], axis=1)
+        score = np.where(inside & (clearance > 0), np.minimum(clearance, COMFORT) + OUTWARD_WEIGHT * outward, -np.inf)
+        best = np.flatnonzero(score >= score.max() - 1e-9)
+        k = int(best[np.argmin(np.abs(yaws[best]))])
+        if not np.isfinite(score[k]):
+            where = "inside bounds.position" if not inside.any() else "clear of the keep-outs"
+            k = int(np.argmax(np.where(inside, clearance, -np.inf))) if inside.any() else k
+            raise SceneError(field, np.round(point, 4).tolist(),
+                             f"no approach yaw puts the base {where} (best clearance {clearance[k]:.3f} m, "
+                             f"blocked by {keep.blocking(bases[k]) or 'bounds'})")
+        return bases[k], float(yaws[k])
+
+    def _check_in_bounds(self, point, field: str) -> None:
+        if not self.bounds.position.contains(point):
+            raise SceneError(field, np.round(point, 4).tolist(), "a base pose for this part leaves bounds.position")
+
+
+@dataclass(frozen=True)
+class PartTask:
+    """One part's job: fetch it at ``pickup`` (base at ``pick_state``), place it at ``target`` (base at
+    ``place_state``), back off to ``retreat_state``. States are full robot states at rest."""
+
+    index: int
+    layer: int
+    target: np.ndarray
+    pickup: np.ndarray
+    pick_state: np.ndarray
+    place_state: np.ndarray
+    retreat_state: np.ndarray
+
+
+def _check_parts_apart(targets: np.ndarray, semi_axes) -> None:
+    """Physical parts must not overlap (conservatively: bounding spheres of the largest semi-axis)."""
+    r = max(semi_axes)
+    for i in range(len(targets)):
+        for j in range(i):
+            d = float(np.linalg.norm(targets[i] - targets[j]))
+            if d < 2 * r - 1e-9:
+                raise SceneError(f"structure.parts[{i}]", np.round(targets[i], 4).tolist(),
+                                 f"overlaps part {j} (centres {d:.3f} m apart, parts need {2 * r:.3f} m)")
