@@ -57,6 +57,7 @@ class StepInfo:
     flags: list = field(default_factory=list)
     message: str = ""
     predicted_states: np.ndarray | None = None
+    timings: dict = field(default_factory=dict)   # named parts of solve_time [s], e.g. prepare, qp
 
     def __post_init__(self):
         if self.status not in STATUSES:
@@ -213,6 +214,17 @@ class TrackingProblem:
     @property
     def nu(self) -> int:
         return self.model.nu
+
+    def terminal_lqr(self, x_end: np.ndarray, u_end: np.ndarray):
+        """Infinite-horizon LQR about the reference's end: its S is the terminal weight, K the gain
+        used past the end of the reference."""
+        from ..lqr import dlqr
+
+        A, B = self.model.jacobians(x_end, u_end)
+        return dlqr(A, B, self.weights.Q, self.weights.R)
+
+    def terminal_weight(self, x_end: np.ndarray, u_end: np.ndarray) -> np.ndarray:
+        return self.weights.QN if self.weights.QN is not None else self.terminal_lqr(x_end, u_end).S
 
 
 _UNSET = object()
