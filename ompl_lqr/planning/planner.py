@@ -54,6 +54,7 @@ class LQRRRTstar(ob.Planner):
         self.max_candidates = max_candidates
         self.seed = seed
         self.stop_on_first = bool(stop_on_first)
+        self.goal_steps_factor = 3
         self._reset()
 
     # ------------------------------------------------------------------ parameters
@@ -198,10 +199,10 @@ class LQRRRTstar(ob.Planner):
         """argmin over all nodes of the LQR cost-to-go to x_rand (one vectorised evaluation)."""
         return int(np.argmin(self.space.cost_to_go(self.X[: self.n], x_rand, local)))
 
-    def extend(self, i_near: int, x_rand, local):
+    def extend(self, i_near: int, x_rand, local, max_steps: int | None = None):
         """LQR steer from node i_near towards x_rand (step budget), cut before the first collision.
         Returns (states, controls, reached) or None when not even one step is free."""
-        out = self.space.steer_batch(self.X[i_near][None], x_rand[None], local.K[None], local.S[None])
+        out = self.space.steer_batch(self.X[i_near][None], x_rand[None], local.K[None], local.S[None], max_steps)
         states, controls = out.trajectory(0)
         first = int(self.checker.first_collision(states))
         if first <= 0:
@@ -303,7 +304,10 @@ class LQRRRTstar(ob.Planner):
         except OmplLqrError:
             return False  # the model is not stabilisable there (e.g. near the Euler singularity)
         i_near = self.nearest(x_rand, loc_rand)
-        ext = self.extend(i_near, x_rand, loc_rand)
+        to_goal = self._goal_x is not None and np.array_equal(x_rand, self._goal_x)
+        # towards the goal, a longer budget so the closed loop can actually arrive
+        budget = self.goal_steps_factor * self.space.steer_steps if to_goal else None
+        ext = self.extend(i_near, x_rand, loc_rand, budget)
         if ext is None:
             return False
         states, controls, reached = ext

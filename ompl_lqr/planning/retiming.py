@@ -39,6 +39,7 @@ from ..discretize import DiscreteModel
 from ..errors import InputError, PlanningError
 from ..lqr import dlqr
 from ..trajectory import Trajectory
+from .validity import smallest_length
 
 Array = np.ndarray
 
@@ -343,15 +344,21 @@ def dense_clearance(points: Array, keepouts, times: Array | None = None,
                     resolution: float | None = None) -> ClearanceReport:
     """Minimum signed clearance of the polyline ``points`` against ``keepouts`` at a step finer than a
     quarter of the smallest semi-axis (the paper's rule against tunnelling through thin obstacles)."""
-    if keepouts is None or len(keepouts) == 0:
+    if keepouts is None:
         return ClearanceReport(float("inf"), True, -1, len(points), float("nan"))
-    res = resolution if resolution is not None else 0.25 * keepouts.smallest_semi_axis()
-    if times is None and getattr(keepouts, "has_motion", False):
+    res = resolution if resolution is not None else 0.25 * smallest_length(keepouts)
+    res = res if np.isfinite(res) else 0.05
+    if times is None and is_moving(keepouts):
         times = np.zeros(len(points))
     dense, dt = dense_points(points, res, times)
     c = np.atleast_1d(keepouts.clearance(dense, dt))
     k = int(np.argmin(c))
     return ClearanceReport(float(c[k]), bool(c[k] >= 0.0), k, len(dense), float(res))
+
+
+def is_moving(keepouts) -> bool:
+    """True when some keep-out moves (an EllipsoidSet, or KeepOuts through its ellipsoids)."""
+    return bool(getattr(getattr(keepouts, "ellipsoids", keepouts), "has_motion", False))
 
 
 def trajectory_cost(traj: Trajectory, x_goal: Array, Q: Array, R: Array) -> dict:

@@ -27,7 +27,8 @@ import numpy as np
 
 from ..checks import as_array
 from ..errors import InputError
-from .retiming import SetpointTracker, hover_setpoint
+from .retiming import SetpointTracker, hover_setpoint, is_moving
+from .validity import smallest_length
 
 Array = np.ndarray
 
@@ -103,14 +104,13 @@ class PolylineCheck:
         """Positions ``x[position]`` outside every keep-out (and the states inside the box
         [lower, upper], if given); resolution defaults to a quarter of the smallest semi-axis."""
         pos = np.asarray(position, int)
-        res = resolution if resolution is not None else 0.25 * keepouts.smallest_semi_axis()
+        res = resolution if resolution is not None else 0.25 * smallest_length(keepouts)
         res = res if np.isfinite(res) else 0.05
+        moving = is_moving(keepouts)
+        ellipsoids = getattr(keepouts, "ellipsoids", keepouts)   # KeepOuts or a bare EllipsoidSet
 
         def valid(X):
-            ok = np.ones(len(X), bool)
-            if len(keepouts):
-                times = np.zeros(len(X)) if keepouts.has_motion else None
-                ok &= np.atleast_1d(keepouts.is_free(X[:, pos], times))
+            ok = np.atleast_1d(np.asarray(keepouts.is_free(X[:, pos], np.zeros(len(X)) if moving else None), bool))
             if lower is not None:
                 ok &= np.all(X >= np.asarray(lower) - 1e-12, axis=1)
             if upper is not None:
@@ -118,7 +118,9 @@ class PolylineCheck:
             return ok
 
         def segments(P):
-            return not len(keepouts) or bool(np.all(segments_min_value(keepouts, P[:-1, pos], P[1:, pos]) >= 0.0))
+            if not len(ellipsoids):
+                return True
+            return bool(np.all(segments_min_value(ellipsoids, P[:-1, pos], P[1:, pos]) >= 0.0))
 
         return cls(valid, res, channels=pos, segments_free=segments)
 

@@ -22,6 +22,7 @@ model (slow: one pinocchio call per row). Any :class:`~ompl_lqr.model.system.Sys
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,7 +91,7 @@ class LQRSpace:
     """
 
     def __init__(self, system, *, planned="base", bounds, Q=None, R=None, dt: float = 0.1,
-                 steer_steps: int = 30, x_fixed=None, reach_tolerance: float = 1e-3,
+                 steer_steps: int = 30, x_fixed=None, reach_tolerance: float = 1e-2,
                  u_limits="default", cache_size: int = 50_000):
         self.system = system
         self.full_nx, self.full_nu = int(system.nx), int(system.nu)
@@ -104,17 +105,8 @@ class LQRSpace:
         self.high = as_array(high, "bounds.high", (d,))
         if np.any(self.high <= self.low):
             raise InputError("bounds", (self.low.tolist(), self.high.tolist()), "every high must exceed its low")
-        self.Q = check_symmetric_psd(np.eye(d) if Q is None else _weight(Q, d, "Q"), "Q")
-        self.R = check_symmetric_psd(np.eye(m) if R is None else _weight(R, m, "R"), "R", strict=True)
-        if not (np.isfinite(dt) and dt > 0):
-            raise InputError("dt", dt, "must be a positive step in seconds")
-        self.dt = float(dt)
-        if int(steer_steps) < 1:
-            raise InputError("steer_steps", steer_steps, "must be >= 1")
-        self.steer_steps = int(steer_steps)
-        if not (0 < reach_tolerance < 1):
-            raise InputError("reach_tolerance", reach_tolerance, "must be in (0, 1)")
-        self.reach_tolerance = float(reach_tolerance)
+        self.Q, self.R = np.eye(d), np.eye(m)
+        self._configure(Q=Q, R=R, dt=dt, steer_steps=steer_steps, reach_tolerance=reach_tolerance)
         self.u_low, self.u_high = self._input_limits(system, u_limits)
         self._cache: dict[bytes, LocalLQR] = {}
         self._cache_size = int(cache_size)
@@ -154,6 +146,38 @@ class LQRSpace:
             return np.full(m, -np.inf), np.full(m, np.inf)
         lo, hi = u_limits
         return as_array(lo, "u_limits.low", (m,)), as_array(hi, "u_limits.high", (m,))
+
+    def _configure(self, Q=None, R=None, dt=None, steer_steps=None, reach_tolerance=None) -> None:
+        """Validate and set the LQR settings that are given (None keeps the current value)."""
+        if Q is not None:
+            self.Q = check_symmetric_psd(_weight(Q, self.nx, "Q"), "Q")
+        if R is not None:
+            self.R = check_symmetric_psd(_weight(R, self.nu, "R"), "R", strict=True)
+        if dt is not None:
+            if not (np.isfinite(dt) and dt > 0):
+                raise InputError("dt", dt, "must be a positive step in seconds")
+            self.dt = float(dt)
+        if steer_steps is not None:
+            if int(steer_steps) < 1:
+                raise InputError("steer_steps", steer_steps, "must be >= 1")
+            self.steer_steps = int(steer_steps)
+        if reach_tolerance is not None:
+            if not (0 < reach_tolerance < 1):
+                raise InputError("reach_tolerance", reach_tolerance, "must be in (0, 1)")
+            self.reach_tolerance = float(reach_tolerance)
+
+    def replace(self, **settings) -> "LQRSpace":
+        """A copy with other LQR settings (dt, steer_steps, Q, R, reach_tolerance) sharing the model,
+        bounds and the owned OMPL space (so it plans on the same SpaceInformation)."""
+        bad = sorted(set(settings) - {"dt", "steer_steps", "Q", "R", "reach_tolerance"})
+        if bad:
+            raise InputError(bad[0], settings[bad[0]], "not an LQRSpace setting")
+        self.ompl_space()  # built before the copy, so both share it
+        other = copy.copy(self)
+        other._configure(**settings)
+        other._cache = {}
+        other.linearizations = 0
+        return other
 
     @property
     def is_fast(self) -> bool:
@@ -294,6 +318,11 @@ class LQRSpace:
         reached = v0 <= tol
         steps[reached] = 0
         active = ~reached
+        with np.errstate(all="ignore"):  # a diverging closed loop is detected below, not warned about
+            self._roll(X, T, K, S, N, states, controls, steps, cost, reached, active, tol)
+        return SteerBatch(states, controls, steps, cost, reached)
+
+    def _roll(self, X, T, K, S, N, states, controls, steps, cost, reached, active, tol) -> None:
         for k in range(N):
             if not active.any():
                 states[:, k + 1:] = states[:, k:k + 1]
@@ -303,7 +332,13 @@ class LQRSpace:
             U[~active] = 0.0
             stage = 0.5 * (np.einsum("mi,ij,mj->m", dx, self.Q, dx) + np.einsum("mi,ij,mj->m", U, self.R, U))
             cost += np.where(active, stage, 0.0)
-            X = np.where(active[:, None], self.rk4_batch(X, U), X)
+            X_next = self.rk4_batch(X, U)
+            diverged = active & ~np.isfinite(X_next).all(axis=1)
+            if diverged.any():  # the closed loop blew up (e.g. near the Euler singularity): stop there
+                steps[diverged] = k
+                active &= ~diverged
+                U[diverged] = 0.0
+            X = np.where(active[:, None], X_next, X)
             controls[:, k] = U
             dx = X - T
             v = 0.5 * np.einsum("mi,mij,mj->m", dx, S, dx)
@@ -314,7 +349,6 @@ class LQRSpace:
                 reached |= now
                 active &= ~now
             states[:, k + 1] = X
-        return SteerBatch(states, controls, steps, cost, reached)
 
     def steer(self, x_from, x_to, max_steps: int | None = None) -> Steer:
         """The LQR steering from ``x_from`` towards ``x_to``, truncated at ``max_steps`` (default

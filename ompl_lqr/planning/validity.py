@@ -77,7 +77,7 @@ class PositionChecker:
     def points_free(self, P) -> np.ndarray:
         """(N,) True where positions (N, 3) are inside the workspace and clear of every keep-out."""
         P = np.asarray(P, float).reshape(-1, 3)
-        ok = np.all((P >= self.low) & (P <= self.high), axis=1)
+        ok = self._inside(P)
         self.point_checks += P.shape[0]
         if self.keepouts is not None and ok.any():
             ok[ok] = np.asarray(self.keepouts.is_free(P[ok]), bool).reshape(-1)
@@ -95,12 +95,22 @@ class PositionChecker:
         B = np.asarray(B, float).reshape(-1, 3)
         if A.shape[0] == 0:
             return np.ones(0, bool)
-        D = B - A
+        # Segments with an end point outside the workspace (or not finite) are not free: only
+        # the others are interpolated (so a diverged rollout cannot ask for billions of points).
+        inside = self._inside(A) & self._inside(B)
+        out = np.zeros(A.shape[0], bool)
+        if not inside.any():
+            return out
+        A, D = A[inside], B[inside] - A[inside]
         longest = float(np.sqrt((D * D).sum(axis=1)).max())
         n = max(1, int(math.ceil(longest / self.resolution)))
         s = np.linspace(0.0, 1.0, n + 1)
         pts = A[:, None, :] + D[:, None, :] * s[None, :, None]
-        return self.points_free(pts.reshape(-1, 3)).reshape(A.shape[0], n + 1).all(axis=1)
+        out[inside] = self.points_free(pts.reshape(-1, 3)).reshape(A.shape[0], n + 1).all(axis=1)
+        return out
+
+    def _inside(self, P) -> np.ndarray:
+        return np.all((P >= self.low) & (P <= self.high), axis=1) & np.isfinite(P).all(axis=1)
 
     def motion_free(self, a, b) -> bool:
         """The straight motion between two planned states."""

@@ -1,0 +1,156 @@
+"""Every planner's path through the same post-processing: shortcut smoothing, LQR re-timing on the
+nonlinear model, a dense keep-out check and the LQR cost / control effort of the result.
+
+    out = postprocess(problem, result.states, rng=np.random.default_rng(seed))
+    out.smoothing.path, out.retiming.trajectory, out.summary()
+
+The smoother and the planner share one validity check (:func:`problem_check`: the problem's own
+PositionChecker on the states, plus the exact segment-vs-ellipsoid test). The re-timing tracks the
+smoothed waypoints with the *full* system (the robot's 16 states: the arm is held by the same LQR at
+the configuration the planner locked it in), so the re-timed trajectory is what the controllers get.
+
+Costs compare across planners: ``lqr_cost`` = sum_k h (1/2 e'Qe + 1/2 u'Ru) of the re-timed
+trajectory about the goal (Q, R: the planner's LQR weights on the planned states / inputs),
+``control_effort`` = sum_k h |u|^2 over the planned inputs; the smoothing gain is reported in
+position arc length and in the LQR path cost of both paths resampled at ``cost_spacing`` (the LQR
+metric is quadratic per edge, so it is only comparable between equally spaced paths).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from .objective import path_cost
+from .retiming import (RetimingOptions, RetimingResult, SetpointTracker, dense_clearance, retime_path,
+                       trajectory_cost)
+from .smoothing import (PolylineCheck, SmoothingResult, interpolate_polyline, lqr_shortcut, ompl_shortcut,
+                        path_length, segments_min_value, tracker_steer)
+
+SMOOTHERS = ("ompl", "lqr", "none")
+
+
+@dataclass(frozen=True)
+class PostprocessOptions:
+    smoother: str = "ompl"            # ompl (PathSimplifier.simplifyMax), lqr (LQR-steer shortcuts), none
+    ompl_method: str = "max"
+    lqr_iterations: int = 60
+    lqr_seconds: float = 10.0
+    tracker_h: float = 0.1
+    q_config: float = 200.0           # tracking weights: configuration, rates, inputs (~0.15 m/s cruise)
+    q_rate: float = 1.0
+    r_input: float = 1.0
+    retiming: RetimingOptions = field(default_factory=lambda: RetimingOptions(advance_tol=0.2, spacing=0.05))
+    cost_spacing: float = 0.05
+
+
+@dataclass
+class ProcessedPath:
+    smoothing: SmoothingResult
+    retiming: RetimingResult
+    costs: dict
+    planned_clearance: float
+    smoothed_clearance: float
+
+    def summary(self) -> dict:
+        r = self.retiming
+        return {"smoothing": self.smoothing.summary(),
+                "settling_time": r.settling_time, "retimed_reached": r.reached,
+                "retimed_duration": r.trajectory.duration, "retimed_min_clearance": r.min_clearance,
+                "retiming_attempts": r.attempts, "planned_min_clearance": self.planned_clearance,
+                "smoothed_min_clearance": self.smoothed_clearance, **self.costs}
+
+
+def problem_check(problem) -> PolylineCheck:
+    """The planner's validity (PositionChecker: workspace box + keep-outs) at its motion resolution,
+    plus the exact straight-segment test against the inflated ellipsoids."""
+    checker = problem.checker
+    pos = checker.position_indices
+    ellipsoids = getattr(checker.keepouts, "ellipsoids", checker.keepouts)
+
+    def segments(P):
+        if ellipsoids is None or not len(ellipsoids) or pos.size != 3:
+            return True
+        return bool(np.all(segments_min_value(ellipsoids, P[:-1, pos], P[1:, pos]) >= 0.0))
+
+    return PolylineCheck(lambda X: checker.states_free(X), checker.resolution, channels=pos, segments_free=segments)
+
+
+def configuration_channels(system) -> tuple[int, ...]:
+    """Indices of the configuration (not the rates): the robot's coordinates, else the first half."""
+    layout = getattr(system, "layout", None)
+    n = layout.n_coords if layout is not None else system.nx // 2
+    return tuple(range(n))
+
+
+def make_tracker(space, options: PostprocessOptions) -> SetpointTracker:
+    system = space.system
+    conf = configuration_channels(system)
+    q = np.full(system.nx, options.q_rate)
+    q[list(conf)] = options.q_config
+    return SetpointTracker(system, h=options.tracker_h, Q=np.diag(q), R=options.r_input * np.eye(system.nu),
+                           limits=getattr(system, "limits", None))
+
+
+def resampled_cost(space, path: np.ndarray, spacing: float) -> float:
+    pos = list(range(min(3, path.shape[1])))
+    return path_cost(space, interpolate_polyline(path, spacing, pos))
+
+
+def smooth(problem, states: np.ndarray, options: PostprocessOptions, rng: np.random.Generator,
+           tracker: SetpointTracker | None = None) -> SmoothingResult:
+    space = problem.space
+    check = problem_check(problem)
+    conf = [i for i in range(6) if i < space.nx]          # position + attitude of the planned state
+    if options.smoother == "ompl":
+        res = ompl_shortcut(problem.si, states, goal=problem.goal_region, method=options.ompl_method,
+                            check=check, channels=conf)
+    elif options.smoother == "lqr":
+        tracker = tracker or make_tracker(space, options)
+        full_conf = configuration_channels(space.system)
+        steer = tracker_steer(tracker, tol=0.02, max_steps=int(60 / tracker.h), channels=full_conf,
+                              embed=space.embed, project=space.project)
+        res = lqr_shortcut(states, steer, check, rng=rng, iterations=options.lqr_iterations, channels=conf,
+                           max_seconds=options.lqr_seconds)
+    elif options.smoother == "none":
+        res = SmoothingResult(states.copy(), "none", path_length(states, conf), path_length(states, conf),
+                              0.0, 0.0, 0, 0, 0.0, bool(check(states)))
+    else:
+        raise InputError("smoother", options.smoother, f"must be one of {SMOOTHERS}")
+    # the gain in LQR path cost, both paths resampled alike (module doc)
+    res.cost_before = resampled_cost(space, states, options.cost_spacing)
+    res.cost_after = resampled_cost(space, res.path, options.cost_spacing)
+    res.length_before = path_length(states, [0, 1, 2])
+    res.length_after = path_length(res.path, [0, 1, 2])
+    return res
+
+
+def postprocess(problem, states, *, rng: np.random.Generator,
+                options: PostprocessOptions = PostprocessOptions()) -> ProcessedPath:
+    """Smooth, re-time and evaluate one planned path (module doc)."""
+    states = np.asarray(states, float)
+    if states.ndim != 2 or states.shape[1] != problem.space.nx or len(states) < 2:
+        raise InputError("states", states.shape, f"expected a path (n >= 2, {problem.space.nx})")
+    space = problem.space
+    tracker = make_tracker(space, options)
+    sm = smooth(problem, states, options, rng, tracker)
+    keepouts = problem.checker.keepouts
+    ropts = options.retiming
+    if ropts.channels is None:
+        from dataclasses import replace
+
+        ropts = replace(ropts, channels=configuration_channels(space.system))
+    rt = retime_path(tracker, space.embed(sm.path), ropts, keepouts=keepouts)
+    traj = rt.trajectory
+    traj.meta.update({"planned_states": space.planned.tolist(), "smoother": sm.method})
+    layout = getattr(space.system, "layout", None)
+    if layout is not None:
+        traj.meta.update(state_names=layout.state_names(), input_names=layout.input_names())
+    # cost of the re-timed trajectory on the planned coordinates, with the planner's weights
+    from ..trajectory import Trajectory
+
+    planned_traj = Trajectory(traj.t, space.project(traj.x), traj.u[:, space.inputs])
+    costs = trajectory_cost(planned_traj, space.project(rt.waypoints[-1]), space.Q, space.R)
+    return ProcessedPath(sm, rt, costs, dense_clearance(states[:, :3], keepouts).min_clearance,
+                         dense_clearance(sm.path[:, :3], keepouts).min_clearance)

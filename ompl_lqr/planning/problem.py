@@ -1,0 +1,170 @@
+"""OMPL-style problem set-up: space, SpaceInformation (validity checker + motion validator), start,
+goal region and ``og.SimpleSetup``, then ``solve(planner=<registry name>, time=...)``.
+
+    problem = PlanningProblem.from_scene(Scene.load("printer_to_site"), robot, planned="base")
+    result = problem.solve("lqr_rrtstar", time=2.0)
+    result.exact, result.cost, result.trajectory      # Trajectory kind "planned" for LQR-RRT*
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+from ompl import base as ob
+
+from ..checks import as_array
+from ..errors import InputError
+from ..trajectory import Trajectory
+from . import registry
+from .objective import path_cost
+from .space import LQRSpace
+from .validity import PositionChecker, install
+
+
+class LQRGoalRegion(ob.GoalSampleableRegion):
+    """The goal state with a tolerance: ``metric="euclidean"`` (norm over the planned states) or
+    ``"lqr"`` (sqrt of the LQR cost-to-go to the goal). ``distances`` is the vectorised form the
+    planner uses; OMPL calls distanceGoal / sampleGoal."""
+
+    def __init__(self, si, space: LQRSpace, target, tolerance: float, metric: str = "euclidean"):
+        super().__init__(si)
+        if metric not in ("euclidean", "lqr"):
+            raise InputError("goal_metric", metric, "must be 'euclidean' or 'lqr'")
+        if not (np.isfinite(tolerance) and tolerance > 0):
+            raise InputError("goal_tolerance", tolerance, "must be positive")
+        self.space, self.metric = space, metric
+        self.target = as_array(target, "goal", (space.nx,))
+        self.setThreshold(float(tolerance))
+
+    def distances(self, X) -> tuple[np.ndarray, np.ndarray]:
+        X = np.atleast_2d(X)
+        if self.metric == "lqr":
+            d = np.sqrt(np.maximum(self.space.cost_to_go(X, self.target), 0.0))
+        else:
+            d = np.linalg.norm(X - self.target, axis=1)
+        return d <= self.getThreshold(), d
+
+    def distanceGoal(self, state) -> float:
+        return float(self.distances(self.space.to_numpy(state)[None])[1][0])
+
+    def sampleGoal(self, state) -> None:
+        self.space.set_state(state, self.target)
+
+    def maxSampleCount(self) -> int:
+        return 1
+
+
+@dataclass
+class PlanResult:
+    """What one solve gives: OMPL status, the path (planned states (n, d)), its LQR cost (same
+    evaluation for every planner), planning time, tree size, and for LQR-RRT* the dynamically
+    feasible trajectory (kind "planned")."""
+
+    planner: str
+    status: str
+    exact: bool
+    states: np.ndarray | None
+    cost: float
+    planning_time: float
+    tree_size: int
+    trajectory: Trajectory | None = None
+    progress: dict = field(default_factory=dict)
+
+    @property
+    def solved(self) -> bool:
+        return self.states is not None
+
+
+class PlanningProblem:
+    """An LQRSpace + checker + start/goal wired into ``og.SimpleSetup`` (``self.ss``)."""
+
+    def __init__(self, space: LQRSpace, checker: PositionChecker, start, goal, goal_tolerance: float = 0.05,
+                 goal_metric: str = "euclidean"):
+        from ompl import geometric as og
+
+        self.space, self.checker = space, checker
+        self.start = as_array(start, "start", (space.nx,))
+        self.goal = as_array(goal, "goal", (space.nx,))
+        for label, x in (("start", self.start), ("goal", self.goal)):
+            if not checker.states_free(x[None])[0]:
+                raise InputError(label, x[checker.position_indices].tolist(), "position is in collision or outside the workspace")
+            if not space.in_bounds(x)[0]:
+                raise InputError(label, x.tolist(), "outside the planning bounds")
+        self.ss = og.SimpleSetup(space.ompl_space())
+        self.si = self.ss.getSpaceInformation()
+        self._validity = install(self.si, space, checker)
+        st = space.ompl_space().allocState()
+        space.set_state(st, self.start)
+        self._start_state = st
+        self.ss.setStartState(st)
+        self.goal_region = LQRGoalRegion(self.si, space, self.goal, goal_tolerance, goal_metric)
+        self.ss.setGoal(self.goal_region)
+
+    # ------------------------------------------------------------------ from a scene
+    @classmethod
+    def from_scene(cls, scene, robot=None, planned: str = "base", Q=None, R=None, dt: float = 0.1,
+                   steer_steps: int = 30, goal_tolerance: float | None = None, goal_metric: str = "euclidean",
+                   **space_options) -> "PlanningProblem":
+        """The scene's bounds, keep-outs, start and goal for ``robot`` (default: the scene's)."""
+        from ..model import RobotModel
+
+        robot = RobotModel.load(scene.robot) if robot is None else robot
+        lay = robot.layout
+        x_start, x_goal = scene.start.state(lay), scene.goal.state(lay)
+        low, high = scene.bounds.base_box()
+        if planned == "all":
+            full_low, full_high = np.empty(lay.nx), np.empty(lay.nx)
+            full_low[lay.base_states], full_high[lay.base_states] = low, high
+            full_low[lay.joints], full_high[lay.joints] = -np.pi, np.pi
+            full_low[lay.joint_rates], full_high[lay.joint_rates] = -0.5, 0.5
+            low, high = full_low, full_high
+        elif planned != "base":
+            raise InputError("planned", planned, "must be 'base' or 'all'")
+        space = LQRSpace(robot, planned=planned, bounds=(low, high), Q=Q, R=R, dt=dt, steer_steps=steer_steps,
+                         x_fixed=x_start, **space_options)
+        pos = scene.bounds.position
+        checker = PositionChecker(scene.keepouts, position_indices=(0, 1, 2),
+                                  workspace=(np.asarray(pos.low), np.asarray(pos.high)))
+        tol = goal_tolerance if goal_tolerance is not None else (scene.goal.tolerance or 0.05)
+        return cls(space, checker, space.project(x_start), space.project(x_goal), tol, goal_metric)
+
+    # ------------------------------------------------------------------ solving
+    def make_planner(self, name: str = "lqr_rrtstar", **params):
+        return registry.make_planner(name, self.si, self.space, self.checker, **params)
+
+    def solve(self, planner: str = "lqr_rrtstar", time: float = 5.0, **params) -> PlanResult:
+        """Solve with a registry configuration (``registry.list_planners()``) for ``time`` seconds."""
+        cfg = registry.load_config(planner)
+        self.ss.clear()
+        self.ss.setOptimizationObjective(registry.make_objective(cfg, self.si, self.space))
+        p = self.make_planner(planner, **params)
+        self.ss.setPlanner(p)
+        t0 = _time.perf_counter()
+        status = self.ss.solve(float(time))
+        elapsed = _time.perf_counter() - t0
+        text = str(status)
+        exact = text == "Exact solution"
+        states, traj = None, None
+        if self.ss.haveSolutionPath():
+            path = self.ss.getSolutionPath()
+            states = np.array([self.space.to_numpy(path.getState(i)) for i in range(path.getStateCount())])
+        if isinstance(p, _lqr_planner_class()) and p.best_node >= 0:
+            traj = p.solution_trajectory()
+            traj.meta["status"] = text
+        cost = path_cost(self.space, states) if states is not None else float("inf")
+        tree = p.n if hasattr(p, "n") else _ompl_tree_size(p)
+        progress = p.progress() if hasattr(p, "progress") else {}
+        return PlanResult(cfg.name, text, exact, states, cost, elapsed, tree, traj, progress)
+
+
+def _lqr_planner_class():
+    from .planner import LQRRRTstar
+
+    return LQRRRTstar
+
+
+def _ompl_tree_size(planner) -> int:
+    pd = ob.PlannerData(planner.getSpaceInformation())
+    planner.getPlannerData(pd)
+    return int(pd.numVertices())

@@ -1,0 +1,155 @@
+"""Named planner configurations: one YAML file per name in ``planners/`` (see planners/README.md).
+
+A file holds ``name`` (= the file stem), ``planner`` (``LQRRRTstar`` or ``og.<OMPL class>``),
+``objective`` (``lqr`` | ``path_length``), ``description``, ``params`` (for OMPL classes each key
+``some_name`` calls ``setSomeName(value)``; for ours the planner's properties) and, for ours, an
+optional ``space`` section (dt, steer_steps, Q, R) the configuration plans with.
+
+``make_planner(name, si, space)`` builds the planner, ``make_objective(name, si, space)`` its
+objective, ``list_planners()`` the known names; the CLI, the benchmark and Python use the same files.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from .. import resources
+from ..errors import InputError
+
+OBJECTIVES = ("lqr", "path_length")
+OURS = "LQRRRTstar"
+SPACE_KEYS = ("dt", "steer_steps", "Q", "R", "reach_tolerance")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    name: str
+    planner: str
+    objective: str = "lqr"
+    description: str = ""
+    params: dict = field(default_factory=dict)
+    space: dict = field(default_factory=dict)
+    path: Path | None = None
+
+    @property
+    def is_ours(self) -> bool:
+        return self.planner == OURS
+
+
+def _dir(directory) -> Path:
+    return Path(directory) if directory is not None else resources.planners_dir()
+
+
+def list_planners(directory=None) -> list[str]:
+    """The configuration names (file stems) in ``directory`` (default: the shipped planners/)."""
+    return sorted(p.stem for p in _dir(directory).glob("*.yaml"))
+
+
+def load_config(name_or_path, directory=None) -> PlannerConfig:
+    """A configuration by name (or a YAML file path), validated."""
+    path = Path(str(name_or_path))
+    if path.suffix not in (".yaml", ".yml"):
+        path = _dir(directory) / f"{name_or_path}.yaml"
+        if not path.is_file():
+            raise InputError("planner", name_or_path, f"unknown planner; known: {', '.join(list_planners(directory))}")
+    return parse_config(path)
+
+
+def parse_config(path: Path) -> PlannerConfig:
+    try:
+        doc = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise InputError("planner file", str(path), f"cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise InputError("planner file", str(path), f"not valid YAML ({exc})") from None
+    if not isinstance(doc, dict):
+        raise InputError("planner file", str(path), "must be a YAML mapping")
+    allowed = {"name", "planner", "objective", "description", "params", "space"}
+    unknown = sorted(set(doc) - allowed)
+    if unknown:
+        raise InputError(f"{path.name}: {unknown[0]}", doc[unknown[0]], f"unknown field; allowed: {sorted(allowed)}")
+    name = doc.get("name", Path(path).stem)
+    if name != Path(path).stem:
+        raise InputError(f"{path.name}: name", name, f"must equal the file name {Path(path).stem!r}")
+    planner = doc.get("planner")
+    if not isinstance(planner, str) or not (planner == OURS or planner.startswith("og.")):
+        raise InputError(f"{path.name}: planner", planner, f"must be {OURS!r} or 'og.<OMPL planner class>'")
+    if planner.startswith("og."):
+        from ompl import geometric as og
+
+        if not hasattr(og, planner[3:]):
+            raise InputError(f"{path.name}: planner", planner, "no such class in ompl.geometric")
+    objective = doc.get("objective", "lqr")
+    if objective not in OBJECTIVES:
+        raise InputError(f"{path.name}: objective", objective, f"must be one of {OBJECTIVES}")
+    params = doc.get("params") or {}
+    space = doc.get("space") or {}
+    for key, value in (("params", params), ("space", space)):
+        if not isinstance(value, dict):
+            raise InputError(f"{path.name}: {key}", value, "must be a mapping")
+    bad = sorted(set(space) - set(SPACE_KEYS))
+    if bad:
+        raise InputError(f"{path.name}: space.{bad[0]}", space[bad[0]], f"unknown; allowed: {list(SPACE_KEYS)}")
+    if space and planner != OURS:
+        raise InputError(f"{path.name}: space", space, f"only {OURS} takes a space section")
+    return PlannerConfig(name, planner, objective, str(doc.get("description", "")), dict(params), dict(space), Path(path))
+
+
+def _camel(key: str) -> str:
+    return "set" + "".join(part.capitalize() for part in key.split("_"))
+
+
+def make_planner(name, si, space, checker=None, directory=None, **overrides):
+    """An ``ob.Planner`` for configuration ``name`` on ``si``; ``overrides`` replace params.
+
+    For LQR-RRT*, ``checker`` is the :class:`PositionChecker` (default: the one installed on ``si``
+    by :func:`ompl_lqr.planning.validity.install`); a ``space`` section gives it its own LQRSpace.
+    """
+    cfg = load_config(name, directory)
+    params = {**cfg.params, **overrides}
+    if cfg.is_ours:
+        from .planner import LQRRRTstar
+
+        checker = checker if checker is not None else _installed_checker(si)
+        plan_space = space.replace(**cfg.space) if cfg.space else space
+        try:
+            planner = LQRRRTstar(si, plan_space, checker, name=cfg.name, **params)
+        except TypeError as exc:
+            raise InputError(f"{cfg.name}: params", params, f"bad parameter ({exc})") from None
+        return planner
+    from ompl import geometric as og
+
+    planner = getattr(og, cfg.planner[3:])(si)
+    planner.setName(cfg.name)
+    for key, value in params.items():
+        setter = getattr(planner, _camel(key), None)
+        if setter is None:
+            raise InputError(f"{cfg.name}: params.{key}", value, f"{cfg.planner} has no {_camel(key)}()")
+        try:
+            setter(value)
+        except TypeError as exc:
+            raise InputError(f"{cfg.name}: params.{key}", value, f"rejected by {_camel(key)}() ({exc})") from None
+    return planner
+
+
+def make_objective(name, si, space, directory=None):
+    """The optimisation objective configuration ``name`` plans with."""
+    cfg = name if isinstance(name, PlannerConfig) else load_config(name, directory)
+    if cfg.objective == "lqr":
+        from .objective import LQRObjective
+
+        return LQRObjective(si, space)
+    from ompl import base as ob
+
+    return ob.PathLengthOptimizationObjective(si)
+
+
+def _installed_checker(si):
+    vc = si.getStateValidityChecker()
+    checker = getattr(vc, "checker", None)
+    if checker is None:
+        raise InputError("checker", type(vc).__name__,
+                         "LQR-RRT* needs a PositionChecker: pass checker= or install one with validity.install()")
+    return checker

@@ -1,0 +1,15 @@
+# LQR-RRT* (ours, the paper's planner): LQR metric, LQR steering, LQR cost.
+name: lqr_rrtstar
+planner: LQRRRTstar
+objective: lqr
+description: LQR-RRT* with the LQR cost-to-go metric and closed-loop LQR steering (the paper)
+params:
+  goal_bias: 0.1          # probability of sampling the goal
+  gamma: null             # near radius constant in the LQR metric; null -> k-nearest rule
+  k_nearest: null         # fixed k; null -> k = ceil(e (1 + 1/n_x) log n)
+  max_near: 30
+  max_candidates: 8
+space:                    # LQRSpace settings this configuration plans with
+  dt: 0.2                 # s, RK4 step and LQR discretisation
+  steer_steps: 15         # step budget of one extension
+  # Q, R: diagonal weights (lists) or omitted for the problem's defaults
