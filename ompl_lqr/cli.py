@@ -15,6 +15,7 @@ from .errors import OmplLqrError
 # (command, module, one-line help)
 COMMANDS = [
     ("demo", "demo", "the main job on the embedded default scenario"),
+    ("track", "track", "fly a timed trajectory on the simulated robot with lqr / ltv-mpc / nmpc"),
 ]
 
 

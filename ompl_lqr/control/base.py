@@ -11,8 +11,9 @@ objects (the discrete model, :class:`TrackingWeights`, :class:`InputBox`, :class
 from common settings by :func:`tracking_problem`. Every controller accepts these settings:
 
   ``dt`` (0.1 s), ``weights`` (TrackingWeights or dict of its fields), ``limits``
-  (ActuatorLimits, default ``robot.limits``; ``None`` in a dict means unlimited), ``keepouts``
-  (an EllipsoidSet on the base position, default none), ``linearization`` ("series" | "rk4" | "zoh").
+  (ActuatorLimits, default ``robot.limits``; ``None`` means unlimited), ``keepouts`` (an
+  EllipsoidSet on the base position, or a scene's ``KeepOuts`` whose ``as_ellipsoids()`` is used;
+  default none), ``linearization`` ("series" | "rk4" | "zoh", default "series").
 
 Registering a controller (in its own module, e.g. ``ompl_lqr/control/nmpc.py``)::
 
@@ -250,6 +251,8 @@ def tracking_problem(system, *, dt: float = 0.1, weights=None, limits=_UNSET, ke
     if isinstance(keepouts, KeepOuts):
         keep = keepouts
     else:
+        if hasattr(keepouts, "as_ellipsoids"):   # a scene's combined checker: meshes as enclosing ellipsoids
+            keepouts = keepouts.as_ellipsoids()
         keep = KeepOuts(keepouts, keepout_position)
     return TrackingProblem(system, model, weights, inputs, keep)
 

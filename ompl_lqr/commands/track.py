@@ -1,0 +1,114 @@
+"""Fly a timed trajectory on the simulated robot with a tracking controller (LQR, LTV-MPC, NMPC);
+write the flown trajectory, the per-step log, a JSON summary and a Fig. 7-style plot."""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..trajectory import Trajectory
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--trajectory", required=True, type=Path, help="timed reference (.npz Trajectory, kind retimed)")
+    parser.add_argument("--controller", default="ltv-mpc", help="lqr | ltv-mpc | nmpc | nmpc-ms | nmpc-rti (default ltv-mpc)")
+    parser.add_argument("--scene", default=None,
+                        help="scene name or YAML path for the keep-outs (default: the trajectory's scene; 'none' for no keep-outs)")
+    parser.add_argument("--out", type=Path, default=Path("track_out"), help="output directory (default ./track_out)")
+    parser.add_argument("--robot", default=None, help="robot name or YAML/URDF (default: the trajectory's, else astrobee_arm)")
+    parser.add_argument("--dt", type=float, default=0.1, help="controller step [s] (default 0.1)")
+    parser.add_argument("--horizon", type=int, default=None, help="MPC horizon in steps (controller default: 10)")
+    parser.add_argument("--settle", type=float, default=2.0, help="seconds flown after the reference ends (default 2)")
+    parser.add_argument("--substeps", type=int, default=10, help="plant RK4 steps per controller step (default 10)")
+    parser.add_argument("--no-saturation", action="store_true", help="do not clip inputs to the actuator limits")
+    parser.add_argument("--joints", default=None, help="arm joint targets for a base-only reference, e.g. 0.785,0")
+    parser.add_argument("--payload", type=float, default=0.0, help="payload held at the end-effector [kg]")
+    parser.add_argument("--noise", type=float, default=0.0, help="std of Gaussian state noise seen by the controller")
+    parser.add_argument("--disturbance", default=None, help="constant body force on the base [N], e.g. 0.05,0,0")
+
+
+def _floats(text: str | None, field: str, n: int | None = None) -> np.ndarray | None:
+    if text is None:
+        return None
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise InputError(field, text, "expected comma-separated numbers") from None
+    if n is not None and values.size != n:
+        raise InputError(field, text, f"expected {n} numbers")
+    return values
+
+
+def load_scene_keepouts(scene: str | None):
+    """The scene's keep-outs as inflated ellipsoids (meshes enclosed), or None."""
+    if scene is None or scene.lower() == "none":
+        return None, None
+    from ..scene.scene import Scene
+
+    path = Path(scene)
+    sc = Scene.from_yaml(path) if path.suffix in (".yaml", ".yml") or path.is_file() else Scene.load(scene)
+    return sc, sc.keepouts.as_ellipsoids()
+
+
+def run(args) -> int:
+    from ..control import make_controller
+    from ..control.reference import full_state_reference
+    from ..control.simulator import simulate
+    from ..model import RobotModel
+    from ..viz.control_plots import plot_tracking
+
+    reference = Trajectory.load(args.trajectory)
+    robot = RobotModel.load(args.robot or reference.meta.get("robot", "astrobee_arm"))
+    if args.payload:
+        robot.set_payload(args.payload)
+    joints = _floats(args.joints, "--joints", robot.n_joints)
+    reference = full_state_reference(reference, robot, joint_targets=joints)
+    scene_name = args.scene if args.scene is not None else reference.meta.get("scene")
+    scene, ellipsoids = load_scene_keepouts(scene_name)
+    settings = {"dt": args.dt}
+    if ellipsoids is not None:
+        settings["keepouts"] = ellipsoids
+    if args.horizon is not None:
+        settings["horizon"] = args.horizon
+    if args.controller == "lqr":
+        settings.pop("horizon", None)
+    controller = make_controller(args.controller, robot, **settings)
+    disturbance = None
+    if args.disturbance is not None:
+        disturbance = np.zeros(robot.nu)
+        disturbance[:3] = _floats(args.disturbance, "--disturbance", 3)
+    if args.settle < 0:
+        raise InputError("--settle", args.settle, "must be >= 0 s")
+    duration = reference.duration + args.settle
+    steps = int(np.ceil(duration / args.dt))
+    print(f"flying {args.trajectory} ({reference.duration:.1f} s, {len(reference)} samples) with {args.controller} "
+          f"on {robot.name}" + (f" in scene {scene_name}" if scene is not None else "") + f": {steps} steps")
+
+    def progress(k, n):
+        if k % max(1, n // 4) == 0:
+            log.info("step %d / %d", k, n)
+
+    sim = simulate(robot, controller, reference, duration=duration, dt=args.dt, substeps=args.substeps,
+                   saturate=not args.no_saturation, disturbance=disturbance,
+                   state_noise=args.noise if args.noise > 0 else None, rng=np.random.default_rng(args.seed),
+                   keepouts=ellipsoids, progress=progress)
+    sim.meta.update(controller=args.controller, trajectory=str(args.trajectory), robot=robot.name,
+                    scene=str(scene_name) if scene is not None else "none", seed=args.seed)
+    paths = sim.save(args.out, stem="flown")
+    margin = sim.keepout_margin if np.all(np.isfinite(sim.keepout_margin)) else None
+    paths["plot"] = plot_tracking(sim.to_trajectory(), reference, args.out / "tracking.png", robot.layout,
+                                  title=f"{args.controller}: reference (dashed) vs flown (solid)", keepout_margin=margin)
+    s = sim.summary()
+    st = s["solve_time_ms"]
+    print(f"position error rms {s['position_error_m']['rms']:.4f} m, max {s['position_error_m']['max']:.4f} m, "
+          f"final {s['position_error_m']['final']:.4f} m; solve time median {st['median']:.2f} ms, p95 {st['p95']:.2f} ms; "
+          f"statuses {s['status_counts']}"
+          + (f"; min keep-out margin {s['min_keepout_margin']:.3f} ({s['keepout_violated_steps']} steps inside)"
+             if margin is not None else ""))
+    for key, p in paths.items():
+        print(f"  {key}: {p}")
+    return 0
