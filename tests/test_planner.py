@@ -1,0 +1,106 @@
+import numpy as np
+import pytest
+from ompl import base as ob
+
+from _planning_world import problem
+from ompl_lqr.planning.planner import LQRRRTstar
+
+
+def _grown_planner(iterations=150, **kw):
+    pr = problem()
+    p = pr.make_planner("lqr_rrtstar", **kw)
+    pr.ss.setPlanner(p)
+    while p.n < iterations and p.iterations < 10 * iterations:
+        if p.n == 0:
+            pr.ss.solve(0.01)
+        p.iterate()
+    return pr, p
+
+
+def test_nearest_and_near_match_plain_loops():
+    pr, p = _grown_planner()
+    sp, n = pr.space, p.n
+    assert n > 20
+    x = sp.sample_uniform(np.random.default_rng(3))
+    loc = sp.local(x)
+    loop = [0.5 * (p.X[i] - x) @ loc.S @ (p.X[i] - x) for i in range(n)]
+    assert p.nearest(x, loc) == int(np.argmin(loop))
+    p.gamma = 50.0
+    radius = 50.0 * (np.log(n + 1) / (n + 1)) ** (1 / sp.nx)
+    ref = sorted(i for i in range(n) if loop[i] <= radius)
+    got = sorted(p.near(x, loc).tolist())
+    assert got == ref[: p.max_near] if len(ref) <= p.max_near else len(got) == p.max_near
+    p.gamma, p.k_nearest = None, 5
+    assert sorted(p.near(x, loc).tolist()) == sorted(np.argsort(loop)[:5].tolist())
+
+
+def test_tree_costs_are_consistent_after_rewiring():
+    pr, p = _grown_planner()
+    t = p.tree()
+    for i in range(1, p.n):
+        xs, us = p.edges[i]
+        np.testing.assert_allclose(xs[0], t["states"][t["parent"][i]])
+        np.testing.assert_allclose(xs[-1], t["states"][i])
+        edge = t["cost"][i] - t["cost"][t["parent"][i]]
+        assert edge >= 0
+
+
+def test_full_solve_is_exact_collision_free_and_feasible():
+    pr = problem()
+    res = pr.solve("lqr_rrtstar", time=2.0)
+    assert res.exact and res.status == "Exact solution"
+    assert pr.checker.trajectories_free(res.states[None])[0]
+    np.testing.assert_allclose(res.states[0], pr.start)
+    assert np.linalg.norm(res.states[-1] - pr.goal) <= 0.05
+    traj = res.trajectory
+    assert traj.kind == "planned"
+    # the trajectory is the RK4 closed loop: replaying its controls reproduces its states
+    from ompl_lqr.discretize import rk4_step
+    # exact except the snap onto each node at the end of an edge (reach tolerance)
+    gaps = [np.linalg.norm(rk4_step(pr.space.system.f, traj.x[k], traj.u[k], traj.meta["dt"]) - traj.x[k + 1])
+            for k in range(len(traj) - 1)]
+    assert sum(g > 1e-9 for g in gaps) <= len(traj.meta["nodes"]) - 1
+    assert pr.ss.getSolutionPath().check()
+
+
+def test_seeded_runs_reproduce():
+    def run():
+        pr = problem()
+        p = pr.make_planner("lqr_rrtstar", seed=7)
+        pr.ss.setPlanner(p)
+        while p.iterations < 80:
+            if p.n == 0:
+                pr.ss.solve(0.05)
+            p.iterate()
+        return p.tree()
+
+    a, b = run(), run()
+    assert a["states"].shape == b["states"].shape
+    np.testing.assert_array_equal(a["states"], b["states"])
+    np.testing.assert_array_equal(a["parent"], b["parent"])
+
+
+def test_parameters_progress_and_planner_data():
+    pr, p = _grown_planner()
+    params = p.parameters()
+    assert params["goal_bias"] == 0.1 and params["steer_steps"] == 15
+    prog = p.progress()
+    assert prog["nodes"] == p.n and prog["iterations"] >= p.n - 1
+    pd = ob.PlannerData(pr.si)
+    p.fill_planner_data(pd)
+    assert pd.numVertices() == p.n and pd.numEdges() == p.n - 1
+    with pytest.raises(ValueError):
+        p.goal_bias = 2.0
+    p.clear()
+    assert p.n == 0
+
+
+def test_benchmark_and_allocator():
+    from ompl import tools as ot
+
+    pr = problem()
+    pr.ss.setPlannerAllocator(lambda si: pr.make_planner("lqr_rrtstar"))
+    assert str(pr.ss.solve(0.5)) in ("Exact solution", "Approximate solution")
+    b = ot.Benchmark(pr.ss, "t")
+    b.addPlannerAllocator(lambda si: LQRRRTstar(si, pr.space, pr.checker, name="ours"))
+    b.benchmark(ot.Request(maxTime=0.3, maxMem=1024.0, runCount=2, displayProgress=False))
