@@ -16,6 +16,7 @@ from .errors import OmplLqrError
 COMMANDS = [
     ("demo", "demo", "the main job on the embedded default scenario"),
     ("track", "track", "fly a timed trajectory on the simulated robot with lqr / ltv-mpc / nmpc"),
+    ("bench-mpc", "bench_mpc", "time every tracking controller on one closed-loop run past 5 keep-outs"),
 ]
 
 

@@ -1,0 +1,1 @@
+"""Benchmarks behind docs/benchmarks.md: ``mpc`` (bench-mpc, the tracking controllers)."""

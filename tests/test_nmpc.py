@@ -1,0 +1,219 @@
+"""Nonlinear MPC: formulations, solvers, warm start, fallbacks, compiled model."""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from ompl_lqr.control import make_controller
+from ompl_lqr.control.nmpc import NonlinearMPC, derivative_functions, rk4_function
+from ompl_lqr.control.ocp import OcpSpec, multiple_shooting, single_shooting
+from ompl_lqr.control.reference import rest_to_rest_reference
+from ompl_lqr.control.simulator import simulate
+from ompl_lqr.errors import InputError
+from ompl_lqr.model.limits import ActuatorLimits
+from ompl_lqr.model.system import DynamicsFunction
+from ompl_lqr.scene.ellipsoid import EllipsoidSet, Motion
+
+DRAG = 0.3
+
+
+def drag_dynamics() -> ca.Function:
+    """A nonlinear 3-D point mass: p'' = u - c |v| v (quadratic drag, |v| smoothed at 0)."""
+    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 3)
+    v = x[3:]
+    return ca.Function("f", [x, u], [ca.vertcat(v, u - DRAG * ca.sqrt(ca.sumsqr(v) + 1e-4) * v)])
+
+
+@pytest.fixture(scope="module")
+def plant():
+    f = drag_dynamics()
+    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 3)
+    jac = ca.Function("f_jac", [x, u], [ca.jacobian(f(x, u), x), ca.jacobian(f(x, u), u)])
+    # (jacobians passed explicitly: DynamicsFunction names its own CasADi Jacobian 'jac', which
+    # CasADi 3.8 rejects as a reserved name)
+    return DynamicsFunction(f, 6, 3, jacobians=lambda xv, uv: tuple(np.asarray(m) for m in jac(xv, uv)),
+                            name="drag_point")
+
+
+@pytest.fixture(scope="module")
+def reference(plant):
+    """2 m along x in 5 s; the straight line runs through the keep-out below (centre 5 cm off it)."""
+    ref = rest_to_rest_reference(plant, np.zeros(6), np.r_[2.0, 0, 0, 0, 0, 0], 5.0, dt=0.05)
+    ref.meta["kind"] = "retimed"
+    return ref
+
+
+KEEP = EllipsoidSet.from_semi_axes([[1.0, 0.05, 0.0]], [0.3, 0.3, 0.3])
+LIMITS = ActuatorLimits.symmetric([1.0, 1.0, 1.0])
+
+
+def controller(name, plant, **kw):
+    opts = dict(dynamics=drag_dynamics(), keepouts=KEEP, limits=LIMITS, compiled=False, horizon=10)
+    opts.update(kw)
+    return make_controller(name, plant, **opts)
+
+
+@pytest.mark.parametrize("name", ["nmpc", "nmpc-ms", "nmpc-rti"])
+def test_tracks_reference_without_entering_keepout(name, plant, reference):
+    ctrl = controller(name, plant)
+    sim = simulate(plant, ctrl, reference, duration=6.0, substeps=4, keepouts=KEEP)
+    assert sim.status.count("ok") == sim.steps
+    assert sim.keepout_margin.min() >= 0.0                      # never inside the ellipsoid
+    # the reference itself goes through the keep-out: the controller had to leave it
+    assert KEEP.values(reference.x[:, :3]).min() < -0.5
+    assert np.linalg.norm(sim.x[-1, :3] - [2.0, 0, 0]) < 0.02  # and it arrives
+    assert sim.summary()["position_error_m"]["max"] < 0.35
+
+
+def test_single_and_multiple_shooting_agree(plant, reference):
+    """ipopt (SS, exact Hessian), PANOC (SS), SQP+HPIPM (MS) and ipopt (MS) on one problem with an
+    active keep-out: the same optimal inputs."""
+    x0 = np.r_[0.55, 0.0, 0.0, 0.4, 0.0, 0.0]       # just before the keep-out, moving at it
+    plans = {}
+    tight_ipopt = {"tol": 1e-9, "solver_options": {"ipopt.acceptable_iter": 0}}   # no "acceptable" stop
+    for name, kw in [("nmpc-ipopt", tight_ipopt), ("nmpc", {"tol": 1e-8}), ("nmpc-ms", {}),
+                     ("nmpc-ms-ipopt", tight_ipopt), ("nmpc-ms-fatrop", {"tol": 1e-9})]:
+        ctrl = controller(name, plant, **kw)
+        ctrl.reset(reference, x0)
+        plans[name] = ctrl.solve(1.4, x0)
+        assert ctrl.S.stats()["success"], name
+    base = plans["nmpc-ipopt"]
+    assert np.abs(base).max() > 0.1
+    for name, plan in plans.items():
+        np.testing.assert_allclose(plan, base, atol=1e-5, err_msg=name)
+
+
+def test_robot_single_and_multiple_shooting_agree(astrobee):
+    """The same check on the Astrobee + arm (16 states, 8 inputs, 5 keep-outs, interpreted model)."""
+    from ompl_lqr.bench import mpc
+
+    ref, keep = mpc.reference(astrobee), mpc.keepouts()
+    x0 = mpc.start_state(astrobee, ref)
+    plans = {}
+    for name, kw in (("nmpc-ipopt", {"tol": 1e-9, "solver_options": {"ipopt.acceptable_iter": 0}}),
+                     ("nmpc-ms", {})):
+        ctrl = make_controller(name, astrobee, keepouts=keep, compiled=False, **kw)
+        ctrl.reset(ref, x0)
+        plans[name] = ctrl.solve(0.0, x0)
+    np.testing.assert_allclose(plans["nmpc-ms"], plans["nmpc-ipopt"], atol=1e-4)
+    lim = astrobee.limits
+    assert np.all(plans["nmpc-ms"] >= lim.lower - 1e-6) and np.all(plans["nmpc-ms"] <= lim.upper + 1e-6)
+
+
+def test_infeasible_step_falls_back_and_is_flagged(plant, reference):
+    """A 1 m keep-out that jumps onto the robot at t = 2 s: with 1 N the robot cannot get out of
+    the way within the 1 s horizon, so every problem that sees the jump is infeasible. The controller
+    flies the shifted previous plan, then LQR, flags every such step, and the run goes on."""
+    jump = Motion(np.array([0.0, 1.99, 2.0, 3.0, 3.01]),
+                  np.array([[0, 9, 0], [0, 9, 0], [-0.36, 0, 0], [-0.36, 0, 0], [0, 9, 0]], float))
+    keep = EllipsoidSet.from_semi_axes([[1.0, 0.0, 0.0]], [1.0, 1.0, 1.0], motions=[jump])
+    ctrl = controller("nmpc-ms", plant, keepouts=keep)
+    sim = simulate(plant, ctrl, reference, duration=5.0, substeps=4)
+    assert sim.steps == 50
+    bad = sim.flagged_steps()
+    assert bad.size >= 10 and bad.min() >= 9          # before the jump is in sight everything solves
+    assert all(sim.status[k] == "fallback" for k in bad)
+    flags = [f for k in bad for f in sim.flags[k]]
+    assert "solver_failed" in flags and "shifted_plan" in flags and "lqr" in flags
+    # the first fallback flies stage 1 of the last accepted plan
+    k = bad.min()
+    assert sim.status[k - 1] == "ok"
+    assert sim.status[-1] == "ok"                      # recovers once the obstacle has gone
+    assert np.all(np.isfinite(sim.u)) and np.abs(sim.x[-1, :3] - [2.0, 0, 0]).max() < 0.2
+
+
+def test_time_limit_gives_timeout_status(plant, reference):
+    ctrl = controller("nmpc-ms", plant, max_time=1e-7)
+    ctrl.reset(reference, np.zeros(6))
+    u, info = ctrl.step(0.0, np.zeros(6))
+    assert info.status == "timeout" and "lqr" in info.flags
+    assert np.all(np.isfinite(u)) and LIMITS.contains(u)
+
+
+def test_warm_start_is_the_shifted_solution(plant, reference):
+    ctrl = controller("nmpc-ms", plant)
+    x0 = np.zeros(6)
+    ctrl.reset(reference, x0)
+    u, info = ctrl.step(0.0, x0)
+    w = ctrl.w.copy()
+    guess = ctrl.initial_guess(x0, *ctrl.parameter(0.1, x0)[1:])
+    nlp = ctrl.nlp
+    # loop reference of the shift: stage k of the guess is stage k+1 of the solution, the last repeats
+    for k in range(nlp.spec.N):
+        np.testing.assert_array_equal(guess[nlp.u_index[k]], w[nlp.u_index[min(k + 1, nlp.spec.N - 1)]])
+    for k in range(1, nlp.spec.N + 1):
+        np.testing.assert_array_equal(guess[nlp.x_index[k]], w[nlp.x_index[min(k + 1, nlp.spec.N)]])
+    np.testing.assert_array_equal(guess[nlp.x_index[0]], x0)
+    assert info.iterations >= 1 and info.predicted_states.shape == (11, 6)
+
+
+def test_formulations_have_the_same_cost_and_constraints():
+    """Single and multiple shooting evaluate the same objective and keep-outs at a feasible point."""
+    F = rk4_function(drag_dynamics(), 0.1)
+    spec = OcpSpec(F, 4, np.eye(6), 0.1 * np.eye(3), 2 * np.eye(6), -np.ones(3), np.ones(3),
+                   shapes=KEEP.P)
+    ss, ms = single_shooting(spec), multiple_shooting(spec)
+    rng = np.random.default_rng(3)
+    x0, U = rng.normal(size=6), rng.normal(size=(4, 3)) * 0.5
+    xs = [x0]
+    for u in U:
+        xs.append(np.asarray(F(xs[-1], u)).ravel())
+    p = spec.parameter(x0, rng.normal(size=(5, 6)), rng.normal(size=(4, 3)), rng.normal(size=(4, 1, 3)))
+    w_ms = np.zeros(ms.n_var)
+    w_ms[ms.x_index.ravel()] = np.ravel(xs)
+    w_ms[ms.u_index.ravel()] = U.ravel()
+    fg = {k: ca.Function(k, [n.nlp["x"], n.nlp["p"]], [n.nlp["f"], n.nlp["g"]]) for k, n in (("ss", ss), ("ms", ms))}
+    f_ss, g_ss = fg["ss"](U.ravel(), p)
+    f_ms, g_ms = fg["ms"](w_ms, p)
+    assert float(f_ss) == pytest.approx(float(f_ms), rel=1e-12)
+    np.testing.assert_allclose(np.asarray(g_ss).ravel()[ss.keepout_rows.ravel()],
+                               np.asarray(g_ms).ravel()[ms.keepout_rows.ravel()], rtol=1e-12)
+    # the keep-out rows are the paper's (p - c)' P (p - c), checked against the EllipsoidSet
+    centers = p[-12:].reshape(4, 1, 3)
+    moved = EllipsoidSet(centers[0], KEEP.P)
+    assert np.asarray(g_ss).ravel()[0] == pytest.approx(moved.values(xs[1][:3]) + 1.0, rel=1e-12)
+    assert np.abs(np.asarray(g_ms).ravel()[ms.gap_rows.ravel()]).max() < 1e-12
+
+
+@pytest.mark.compiler
+def test_compiled_and_interpreted_agree(plant, reference, tmp_path):
+    x0 = np.r_[0.55, 0.0, 0.0, 0.4, 0.0, 0.0]
+    for name in ("nmpc", "nmpc-ms"):
+        plans = []
+        for compiled in (False, True):
+            # tight tolerance: a loose PANOC stop depends on last-bit differences of the arithmetic
+            ctrl = controller(name, plant, compiled=compiled, cache_dir=tmp_path, tol=1e-9)
+            assert ctrl.compiled is compiled
+            ctrl.reset(reference, x0)
+            plans.append(ctrl.solve(1.4, x0))
+        np.testing.assert_allclose(plans[1], plans[0], atol=1e-7, rtol=0)
+
+
+@pytest.mark.compiler
+def test_compiled_derivatives_match(tmp_path):
+    from ompl_lqr.model import codegen
+
+    F = rk4_function(drag_dynamics(), 0.1)
+    funs = derivative_functions(F)
+    compiled = codegen.compile_functions(funs, name="test_nmpc_step", cache_dir=tmp_path)
+    assert codegen.is_compiled(compiled[0])
+    x, u = ca.MX.sym("x", 6), ca.MX.sym("u", 3)
+    jac = [ca.Function("J", [x, u], [ca.jacobian(G(x, u), ca.vertcat(x, u))]) for G in (F, compiled[0])]
+    rng = np.random.default_rng(0)
+    xv, uv = rng.normal(size=6), rng.normal(size=3)
+    np.testing.assert_allclose(np.asarray(jac[1](xv, uv)), np.asarray(jac[0](xv, uv)), atol=1e-12)
+
+
+def test_bad_settings_are_typed_errors(plant):
+    with pytest.raises(InputError, match="horizon"):
+        controller("nmpc", plant, horizon=0)
+    with pytest.raises(InputError, match="solver"):
+        controller("nmpc", plant, solver="sqp")            # HPIPM needs multiple shooting
+    with pytest.raises(InputError, match="system"):
+        NonlinearMPC(DynamicsFunction(lambda x, u: x, 2, 1), keepouts=None)   # no CasADi dynamics
+    with pytest.raises(InputError, match="max_time"):
+        controller("nmpc", plant, max_time=-1.0)
+    ctrl = controller("nmpc", plant)
+    with pytest.raises(InputError, match="reset"):
+        ctrl.step(0.0, np.zeros(6))
