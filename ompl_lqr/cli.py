@@ -17,6 +17,8 @@ COMMANDS = [
     ("demo", "demo", "the main job on the embedded default scenario"),
     ("track", "track", "fly a timed trajectory on the simulated robot with lqr / ltv-mpc / nmpc"),
     ("bench-mpc", "bench_mpc", "time every tracking controller on one closed-loop run past 5 keep-outs"),
+    ("plan", "plan", "plan a scene's leg, smooth it by shortcutting, re-time it with LQR"),
+    ("bench", "bench", "OMPL Benchmark of the planners on the shipped scenes, Planner Arena database"),
 ]
 
 

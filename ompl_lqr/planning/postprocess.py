@@ -58,7 +58,7 @@ class ProcessedPath:
         return {"smoothing": self.smoothing.summary(),
                 "settling_time": r.settling_time, "retimed_reached": r.reached,
                 "retimed_duration": r.trajectory.duration, "retimed_min_clearance": r.min_clearance,
-                "retiming_attempts": r.attempts, "planned_min_clearance": self.planned_clearance,
+                "retiming_attempts": r.attempts, "min_clearance": r.min_clearance, "planned_min_clearance": self.planned_clearance,
                 "smoothed_min_clearance": self.smoothed_clearance, **self.costs}
 
 

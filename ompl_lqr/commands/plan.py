@@ -1,0 +1,128 @@
+"""Plan one leg of a scene, smooth it by shortcutting, re-time it with LQR, write everything.
+
+Writes into --out (each file atomically, each as soon as its step finishes, so a failure later on
+keeps what was done): path.npz (kind planned), smoothed.npz (kind smoothed), retimed.npz (kind
+retimed), fig5_path_vs_smoothed.png, fig6_retimed_vs_smoothed.png and summary.json (planning time,
+tree size, cost, smoothing gain, settling time, min clearance; rewritten after every step, with
+"steps_done" and, on failure, "error").
+"""
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import write_json
+from ..errors import OmplLqrError, PlanningError
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--scene", required=True, help="scene YAML file or shipped scene name (printer_to_site, ...)")
+    parser.add_argument("--planner", default="lqr_rrtstar", help="planner configuration name (planners/*.yaml)")
+    parser.add_argument("--time", type=float, default=5.0, help="planning time [s] (default 5)")
+    parser.add_argument("--out", default=None, help="output directory (default runs/plan_<scene>_<planner>)")
+    parser.add_argument("--smoother", default="ompl", choices=("ompl", "lqr", "none"),
+                        help="ompl: PathSimplifier.simplifyMax (straight shortcuts); lqr: LQR-steer shortcuts")
+
+
+def load_scene(spec: str):
+    from ..scene.scene import Scene
+
+    path = Path(spec)
+    return Scene.from_yaml(path) if path.suffix in (".yaml", ".yml") or path.is_file() else Scene.load(spec)
+
+
+def planner_overrides(name: str, seed: int) -> dict:
+    """Our Python planner takes the numpy seed; OMPL's planners use OMPL's (seeded by the CLI)."""
+    from ..planning import registry
+
+    return {"seed": int(seed)} if registry.load_config(name).is_ours else {}
+
+
+def path_trajectory(problem, result):
+    """The planner's output as a Trajectory (LQR-RRT*: its dense LQR trajectory; others: the path)."""
+    from ..trajectory import Trajectory
+
+    if result.trajectory is not None:
+        return result.trajectory
+    space = problem.space
+    n = len(result.states)
+    return Trajectory(np.arange(n, dtype=float), space.embed(result.states), np.zeros((n, space.full_nu)),
+                      {"kind": "planned", "planner": result.planner, "timing": "none (waypoint index)",
+                       "planned_states": space.planned.tolist()})
+
+
+def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: int, smoother: str = "ompl") -> dict:
+    """The whole pipeline (module doc); returns the summary."""
+    from ..planning.postprocess import PostprocessOptions, postprocess
+    from ..planning.problem import PlanningProblem
+    from ..trajectory import Trajectory
+    from ..viz.planning_plots import plot_path_vs_smoothed, plot_retimed_vs_smoothed
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary: dict = {"scene": scene_spec, "planner": planner, "time_budget": plan_time, "seed": seed,
+                     "smoother": smoother, "steps_done": []}
+
+    def done(step: str) -> None:
+        summary["steps_done"].append(step)
+        write_json(out / "summary.json", summary)
+
+    try:
+        scene = load_scene(scene_spec)
+        summary["scene"] = scene.name
+        problem = PlanningProblem.from_scene(scene)
+        result = problem.solve(planner, time=plan_time, **planner_overrides(planner, seed))
+        summary.update(status=result.status, exact=result.exact, planning_time=result.planning_time,
+                       tree_size=result.tree_size, path_cost=result.cost, path_states=0,
+                       first_solution_time=result.progress.get("first_solution_time"))
+        if not result.solved:
+            raise PlanningError(f"{planner} found no path in {plan_time:g} s ({result.status})")
+        summary["path_states"] = int(len(result.states))
+        path_trajectory(problem, result).save(out / "path.npz")
+        done("plan")
+
+        processed = postprocess(problem, result.states, rng=np.random.default_rng(seed),
+                                options=PostprocessOptions(smoother=smoother))
+        sm, rt = processed.smoothing, processed.retiming
+        n = len(sm.path)
+        Trajectory(np.arange(n, dtype=float), problem.space.embed(sm.path), np.zeros((n, problem.space.full_nu)),
+                   {"kind": "smoothed", "method": sm.method, "timing": "none (waypoint index)",
+                    "planned_states": problem.space.planned.tolist()}).save(out / "smoothed.npz")
+        summary.update(smoothing=sm.summary(), smoothing_length_gain=sm.length_gain, smoothing_cost_gain=sm.cost_gain)
+        done("smooth")
+
+        rt.trajectory.meta.update(scene=scene.name, planner=planner)
+        rt.trajectory.save(out / "retimed.npz")
+        summary.update({k: v for k, v in processed.summary().items() if k != "smoothing"})
+        summary["min_clearance"] = rt.min_clearance
+        done("retime")
+
+        space = problem.space
+        plot_path_vs_smoothed(result.states, sm.path, out / "fig5_path_vs_smoothed.png",
+                              title=f"{scene.name}: {planner} path vs shortcut-smoothed")
+        plot_retimed_vs_smoothed(rt.trajectory.t, space.project(rt.trajectory.x), rt.waypoint_times,
+                                 space.project(rt.waypoints), rt.settling_time, out / "fig6_retimed_vs_smoothed.png",
+                                 title=f"{scene.name}: LQR re-timed vs smoothed reference")
+        done("plot")
+    except OmplLqrError as exc:
+        summary["error"] = str(exc)
+        write_json(out / "summary.json", summary)
+        raise
+    return summary
+
+
+def run(args) -> int:
+    out = Path(args.out) if args.out else Path("runs") / f"plan_{Path(args.scene).stem}_{args.planner}"
+    t0 = time.perf_counter()
+    s = run_plan(args.scene, args.planner, args.time, out, args.seed, args.smoother)
+    print(f"{s['scene']}: {s['planner']} {s['status']} in {s['planning_time']:.2f} s, tree {s['tree_size']}, "
+          f"cost {s['path_cost']:.4g}; smoothing length gain {100 * s['smoothing_length_gain']:.1f} %; "
+          f"re-timed settling time {s['settling_time']:.2f} s, min clearance {s['min_clearance']:.3f} m, "
+          f"LQR cost {s['lqr_cost']:.4g}, effort {s['control_effort']:.4g}  ->  {out}/ "
+          f"({time.perf_counter() - t0:.1f} s)")
+    return 0
