@@ -1,7 +1,9 @@
 """Shared fixtures and optional-dependency markers."""
 from __future__ import annotations
 
+import os
 import shutil
+import sys
 
 import numpy as np
 import pytest
@@ -38,3 +40,20 @@ def random_state(robot: RobotModel, rng: np.random.Generator, scale: float = 0.5
     x = rng.normal(size=robot.nx) * scale
     x[robot.layout.attitude] = rng.uniform(-1.2, 1.2, size=3)
     return x
+
+
+def pytest_sessionfinish(session, exitstatus):
+    session.config._ompl_lqr_exitstatus = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """End the process once pytest has reported. OMPL's nanobind bindings print a 'leaked
+    instances' report at interpreter exit for Python planners/checkers still referenced by C++
+    shared_ptrs (harmless: the OS frees them); exiting here keeps pytest's summary the last line.
+    The exit status is pytest's own."""
+    status = getattr(config, "_ompl_lqr_exitstatus", None)
+    if status is not None and os.environ.get("OMPL_LQR_KEEP_EXIT_HOOKS") != "1":
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
