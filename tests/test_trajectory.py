@@ -25,3 +25,16 @@ def test_bad_trajectories_are_rejected(tmp_path):
     (tmp_path / "bad.npz").write_text("nope")
     with pytest.raises(InputError, match="cannot read"):
         Trajectory.load(tmp_path / "bad.npz")
+
+
+def test_atomic_write_keeps_old_file_on_failure_and_normal_permissions(tmp_path):
+    import os
+    from ompl_lqr.atomic import atomic_path, write_text
+    target = write_text(tmp_path / "r.txt", "old")
+    assert oct(os.stat(target).st_mode & 0o777) != oct(0o600)
+    with pytest.raises(RuntimeError):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("crash mid-write")
+    assert target.read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["r.txt"]
