@@ -104,3 +104,18 @@ def test_benchmark_and_allocator():
     b = ot.Benchmark(pr.ss, "t")
     b.addPlannerAllocator(lambda si: LQRRRTstar(si, pr.space, pr.checker, name="ours"))
     b.benchmark(ot.Request(maxTime=0.3, maxMem=1024.0, runCount=2, displayProgress=False))
+
+
+def test_printer_to_site_solves_exact_and_the_nonlinear_flight_is_collision_free():
+    from ompl_lqr.planning.problem import PlanningProblem
+    from ompl_lqr.scene import Scene
+
+    pr = PlanningProblem.from_scene(Scene.load("printer_to_site"))
+    res = pr.solve("lqr_rrtstar", time=5.0, seed=3)
+    assert res.exact
+    assert pr.checker.trajectories_free(res.states[None])[0]
+    assert np.linalg.norm(res.states[-1] - pr.goal) <= 0.05
+    check = res.progress["nonlinear_check"]
+    assert check is not None and check["collision_free"]
+    assert pr.checker.trajectories_free(check["states"][None])[0]
+    assert check["max_deviation"] < 0.5

@@ -66,7 +66,7 @@ def test_cost_to_go_vectorised_matches_loop(rng):
 
 
 def test_steer_reaches_target_and_matches_step_by_step_reference():
-    sp = di_space(steer_steps=200)
+    sp = di_space(steer_steps=200, steer_model="nonlinear")
     x0, x1 = np.array([0.0, 0.0, 0.0, 0.0]), np.array([1.0, -0.5, 0.0, 0.0])
     st = sp.steer(x0, x1)
     assert st.reached
@@ -86,7 +86,7 @@ def test_steer_reaches_target_and_matches_step_by_step_reference():
 
 
 def test_steer_batch_equals_single_steers(rng):
-    sp = di_space(steer_steps=40)
+    sp = di_space(steer_steps=40, steer_model="nonlinear")
     X0, T = sp.sample_uniform(rng, 4), sp.sample_uniform(rng, 4)
     locs = [sp.local(t) for t in T]
     out = sp.steer_batch(X0, T, np.array([l.K for l in locs]), np.array([l.S for l in locs]))
@@ -104,9 +104,87 @@ def test_truncated_steer_respects_budget():
 
 
 def test_input_limits_clip_controls():
-    sp = di_space(steer_steps=20, u_limits=([-0.1, -0.1], [0.1, 0.1]))
+    sp = di_space(steer_steps=20, u_limits=([-0.1, -0.1], [0.1, 0.1]), steer_model="nonlinear")
     st = sp.steer([0, 0, 0, 0], [2, 2, 0, 0])
     assert np.abs(st.controls).max() <= 0.1 + 1e-12
+
+
+def test_linear_steer_flags_input_limits():
+    sp = di_space(steer_steps=20, u_limits=([-0.1, -0.1], [0.1, 0.1]))
+    far, near = np.array([2.0, 2, 0, 0]), np.array([0.01, 0.01, 0, 0])
+    out = sp.steer_many(np.zeros((2, 4)), np.stack([far, near]), [sp.local(far), sp.local(near)])
+    assert not out.within_limits[0] and out.within_limits[1]
+    assert np.abs(out.controls[0]).max() > 0.1 and np.abs(out.controls[1]).max() <= 0.1
+
+
+def _linear_loop(sp, x0, target, steps):
+    """Plain step-by-step reference of the linear closed loop about ``target``."""
+    loc = sp.local(target)
+    ent = sp.entry(loc.entry)
+    x_op = ent.x_op
+    x, xs, us, cost = np.array(x0, float), [np.array(x0, float)], [], 0.0
+    for _ in range(steps):
+        u = ent.K @ (x - target)
+        cost += 0.5 * ((x - target) @ sp.Q @ (x - target) + u @ sp.R @ u)
+        x = x_op + ent.A @ (x - x_op) + ent.B @ u
+        xs.append(x)
+        us.append(u)
+    return np.array(xs), np.array(us), cost
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_batched_linear_steer_equals_step_by_step_loop(astrobee, rng, moving):
+    lo = np.r_[-np.ones(3), -0.5 * np.ones(3), -0.2 * np.ones(6)]
+    sp = LQRSpace(astrobee, planned="base", bounds=(lo, -lo), dt=0.2, steer_steps=10, reach_tolerance=1e-6)
+    X0 = sp.sample_uniform(rng, 5)
+    T = 0.3 * sp.sample_uniform(rng, 5)
+    if not moving:
+        T[:, 6:] = 0.0
+    locs = [sp.local(t) for t in T]
+    out = sp.steer_many(X0, T, locs, 10)
+    assert len({l.entry for l in locs}) > 1  # several attitude cells in one batch
+    for i in range(5):
+        xs, us, cost = _linear_loop(sp, X0[i], T[i], int(out.steps[i]))
+        got_x, got_u = out.trajectory(i)
+        if out.reached[i]:
+            xs[-1] = T[i]
+        np.testing.assert_allclose(got_x, xs, atol=1e-10)
+        np.testing.assert_allclose(got_u, us, atol=1e-10)
+        assert out.cost[i] == pytest.approx(cost, rel=1e-10)
+    # one shared target: the single-entry einsum path gives the same as the per-row path
+    same = sp.steer_many(X0, np.repeat(T[:1], 5, 0), locs[0], 10)
+    for i in range(5):
+        xs, us, cost = _linear_loop(sp, X0[i], T[0], int(same.steps[i]))
+        np.testing.assert_allclose(same.trajectory(i)[1], us, atol=1e-10)
+
+
+def test_rest_target_linear_cost_is_the_metric():
+    sp = di_space(steer_steps=30, connect_steps=400, reach_tolerance=1e-8)
+    x0, x1 = np.array([0.0, 0.0, 0.1, 0.0]), np.array([1.0, -0.5, 0.0, 0.0])
+    st = sp.steer(x0, x1, 400)
+    assert st.reached
+    assert st.cost == pytest.approx(sp.distance(x0, x1), rel=1e-6)
+
+
+@pytest.mark.parametrize("metric", ["attitude_grid", "goal", "sample"])
+def test_cached_metric_equals_fresh_dlqr(astrobee, metric):
+    from ompl_lqr.discretize import series_discretization
+    from ompl_lqr.lqr import dlqr
+
+    lo = np.r_[-np.ones(3), -np.pi * np.ones(3), -0.2 * np.ones(6)]
+    sp = LQRSpace(astrobee, planned="base", bounds=(lo, -lo), dt=0.2, steer_steps=5, metric=metric, attitude_bin=0.1)
+    goal = np.r_[1.0, 0, 0, 0, 0, 0.4, np.zeros(6)]
+    sp.goal_point = goal
+    x = np.r_[0.3, 0.2, 0.1, 0.12, -0.27, 0.31, 0.05, 0, 0, 0.01, 0, 0]
+    first = sp.local(x)
+    again = sp.local(x + np.r_[0.2, 0, 0, 0.01, 0, 0, np.zeros(6)])  # same cell, other state
+    op = {"sample": x, "goal": goal, "attitude_grid": np.r_[0, 0, 0, 0.1, -0.3, 0.3, np.zeros(6)]}[metric]
+    A, B = sp.dynamics.jacobians(op, np.zeros(6))
+    ref = dlqr(*series_discretization(A, B, 0.2), sp.Q, sp.R)
+    np.testing.assert_allclose(first.S, ref.S, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(first.K, ref.K, rtol=1e-9, atol=1e-9)
+    assert (again.entry == first.entry) == (metric != "sample")
+    assert sp.linearizations == (2 if metric == "sample" else 1)
 
 
 def test_robot_base_and_all_states(astrobee):

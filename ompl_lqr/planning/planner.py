@@ -44,6 +44,7 @@ class LQRRRTstar(ob.Planner):
     def __init__(self, si, space: LQRSpace, checker: PositionChecker, *, goal_bias: float = 0.05,
                  gamma: float | None = None, k_nearest: int | None = None, max_near: int = 30,
                  max_candidates: int = 10, seed: int = 0, stop_on_first: bool = False,
+                 attitude_band: float | None = 0.3, sample_rates: bool = False, connect_goal: bool = True, verify_nonlinear: bool = True,
                  name: str = "LQRRRTstar"):
         super().__init__(si, name)
         self.space, self.checker = space, checker
@@ -54,6 +55,12 @@ class LQRRRTstar(ob.Planner):
         self.max_candidates = max_candidates
         self.seed = seed
         self.stop_on_first = bool(stop_on_first)
+        if attitude_band is not None and not (np.isfinite(attitude_band) and attitude_band > 0):
+            raise InputError("attitude_band", attitude_band, "must be a positive angle in rad (or None)")
+        self.attitude_band = attitude_band
+        self.sample_rates = bool(sample_rates)
+        self.connect_goal = bool(connect_goal)
+        self.verify_nonlinear = bool(verify_nonlinear)
         self.goal_steps_factor = 3
         self._reset()
 
@@ -123,13 +130,17 @@ class LQRRRTstar(ob.Planner):
         return {"goal_bias": self.goal_bias, "gamma": self.gamma, "k_nearest": self.k_nearest,
                 "max_near": self.max_near, "max_candidates": self.max_candidates, "seed": self.seed,
                 "stop_on_first": self.stop_on_first, "dt": sp.dt, "steer_steps": sp.steer_steps,
-                "reach_tolerance": sp.reach_tolerance, "Q": np.diag(sp.Q).tolist(), "R": np.diag(sp.R).tolist()}
+                "reach_tolerance": sp.reach_tolerance, "Q": np.diag(sp.Q).tolist(), "R": np.diag(sp.R).tolist(),
+                "attitude_band": self.attitude_band, "sample_rates": self.sample_rates, "connect_goal": self.connect_goal,
+                "verify_nonlinear": self.verify_nonlinear, "metric": sp.metric, "steer_model": sp.steer_model,
+                "attitude_bin": sp.attitude_bin, "connect_steps": sp.connect_budget}
 
     def progress(self) -> dict:
         """OMPL's progress properties stand-in: iterations, nodes, best cost, solutions, timings."""
         return {"iterations": self.iterations, "nodes": self.n, "best_cost": self.best_cost,
                 "solutions": self.solutions_found, "first_solution_time": self.first_solution_time,
-                "rewires": self.rewires, "linearizations": self.space.linearizations}
+                "rewires": self.rewires, "linearizations": self.space.linearizations,
+                "goal_connections": self.goal_connections, "nonlinear_check": self.nonlinear_check}
 
     # ------------------------------------------------------------------ tree storage
     def _reset(self) -> None:
@@ -140,6 +151,8 @@ class LQRRRTstar(ob.Planner):
         self.cost = np.empty(cap)
         self.S = np.empty((cap, d, d))
         self.K = np.empty((cap, m, d))
+        self.entry = np.full(cap, -1, dtype=np.int64)
+        self.edge_target = np.empty((cap, d))   # the target each node's edge was steered towards
         self.at_goal = np.zeros(cap, bool)
         self.goal_distance = np.full(cap, np.inf)
         self.edges: list = []          # per node: (states (k+1, d), controls (k, nu)) from its parent
@@ -148,6 +161,9 @@ class LQRRRTstar(ob.Planner):
         self.iterations = 0
         self.rewires = 0
         self.solutions_found = 0
+        self.goal_connections = 0
+        self.nonlinear_check = None
+        self._box = (self.space.low, self.space.high)
         self.best_cost = math.inf
         self.best_node = -1
         self.first_solution_time = None
@@ -162,18 +178,19 @@ class LQRRRTstar(ob.Planner):
 
     def _grow(self) -> None:
         cap = 2 * self.X.shape[0]
-        for name in ("X", "parent", "cost", "S", "K", "at_goal", "goal_distance"):
+        for name in ("X", "parent", "cost", "S", "K", "entry", "edge_target", "at_goal", "goal_distance"):
             old = getattr(self, name)
             new = np.empty((cap,) + old.shape[1:], old.dtype)
             new[: self.n] = old[: self.n]
             setattr(self, name, new)
 
-    def _add_node(self, x, parent: int, cost: float, local, edge) -> int:
+    def _add_node(self, x, parent: int, cost: float, local, edge, target=None) -> int:
         if self.n == self.X.shape[0]:
             self._grow()
         i = self.n
         self.X[i], self.parent[i], self.cost[i] = x, parent, cost
-        self.S[i], self.K[i] = local.S, local.K
+        self.S[i], self.K[i], self.entry[i] = local.S, local.K, local.entry
+        self.edge_target[i] = x if target is None else target
         self.at_goal[i], self.goal_distance[i] = False, np.inf
         self.edges.append(edge)
         self.children.append([])
@@ -190,10 +207,14 @@ class LQRRRTstar(ob.Planner):
 
     # ------------------------------------------------------------------ the seven components
     def sample(self) -> np.ndarray:
-        """Random sampling: uniform in the space's bounds, the goal with probability goal_bias."""
+        """Random sampling: the goal with probability goal_bias, else uniform in the sampling box
+        (the bounds, attitude within ``attitude_band`` of the start/goal attitudes)."""
         if self._goal_x is not None and self.rng.random() < self.goal_bias:
             return self._goal_x.copy()
-        return self.space.sample_uniform(self.rng)
+        x = self.rng.uniform(*self._box)
+        if not self.sample_rates:  # rest targets: equilibria, so an LQR steer can reach them
+            x[self.space.rate_indices] = 0.0
+        return x
 
     def nearest(self, x_rand, local) -> int:
         """argmin over all nodes of the LQR cost-to-go to x_rand (one vectorised evaluation)."""
@@ -201,14 +222,32 @@ class LQRRRTstar(ob.Planner):
 
     def extend(self, i_near: int, x_rand, local, max_steps: int | None = None):
         """LQR steer from node i_near towards x_rand (step budget), cut before the first collision.
-        Returns (states, controls, reached) or None when not even one step is free."""
-        out = self.space.steer_batch(self.X[i_near][None], x_rand[None], local.K[None], local.S[None], max_steps)
+        On the linear closed loop the target is first pulled towards the node so the inputs stay
+        inside their limits (they scale with the offset). Returns (states, controls, reached,
+        cost, target) or None when not even one step is free."""
+        sp, x0 = self.space, self.X[i_near]
+        target = x_rand
+        if sp.steer_model == "linear":
+            for _ in range(2):  # the pulled-in target may fall in another attitude cell: recheck once
+                out = sp.steer_many(x0[None], target[None], local, max_steps)
+                if out.within_limits[0]:
+                    break
+                alpha = _limit_scale(out.controls[0], sp.u_low, sp.u_high)
+                target = x0 + alpha * (target - x0)
+                local = sp.local(target)
+            else:
+                out = sp.steer_many(x0[None], target[None], local, max_steps)
+                if not out.within_limits[0]:
+                    return None
+        else:
+            out = sp.steer_many(x0[None], target[None], local, max_steps)
         states, controls = out.trajectory(0)
         first = int(self.checker.first_collision(states))
         if first <= 0:
             return None
         full = first == states.shape[0] - 1
-        return states[: first + 1].copy(), controls[:first].copy(), bool(out.reached[0]) and full
+        states, controls = states[: first + 1].copy(), controls[:first].copy()
+        return states, controls, bool(out.reached[0]) and full, sp.edge_cost(states, controls, target), target
 
     def near(self, x_new, local) -> np.ndarray:
         """Near nodes: V_new(x') <= gamma (log n / n)^(1/n_x), or the k nearest; at most max_near."""
@@ -226,11 +265,12 @@ class LQRRRTstar(ob.Planner):
         return idx
 
     def choose_parent(self, x_new, local, near: np.ndarray, fallback):
-        """Lowest cost-to-come through an LQR steering that reaches x_new and is collision-free.
-        ``fallback`` = (i_near, states, controls): the extension edge itself (always valid).
-        Returns (parent, edge_cost, states, controls)."""
-        i_near, fb_states, fb_controls = fallback
-        best = (i_near, self.space.edge_cost(fb_states, fb_controls, x_new), fb_states, fb_controls)
+        """Lowest cost-to-come through an LQR steering that reaches x_new (inside the input limits)
+        and is collision-free; all candidates steered in one batch. ``fallback`` = (i_near, states,
+        controls, cost): the extension edge itself (always valid). Returns (parent, edge_cost,
+        states, controls)."""
+        i_near, fb_states, fb_controls, fb_cost = fallback
+        best = (i_near, fb_cost, fb_states, fb_controls)
         cand = near[near != i_near]
         if cand.size:
             est = self.cost[cand] + self.space.cost_to_go(self.X[cand], x_new, local)
@@ -239,14 +279,16 @@ class LQRRRTstar(ob.Planner):
         if cand.size == 0:
             return best
         m = cand.size
-        out = self.space.steer_batch(self.X[cand], np.repeat(x_new[None], m, 0),
-                                     np.repeat(local.K[None], m, 0), np.repeat(local.S[None], m, 0))
-        ok = out.reached & self.collision_free(out.states)
+        out = self.space.steer_many(self.X[cand], np.repeat(x_new[None], m, 0), local, self.space.connect_budget)
+        ok = out.feasible()
         total = np.where(ok, self.cost[cand] + out.cost, np.inf)
-        j = int(np.argmin(total))
-        if total[j] < self.cost[i_near] + best[1]:
-            xs, us = out.trajectory(j)
-            return int(cand[j]), float(out.cost[j]), xs.copy(), us.copy()
+        order = np.argsort(total)
+        for j in order[:3]:  # collision-check the cheapest few only (most are never needed)
+            if not np.isfinite(total[j]) or total[j] >= self.cost[i_near] + best[1]:
+                break
+            xs, us = out.trajectory(int(j))
+            if self.collision_free(xs[None])[0]:
+                return int(cand[j]), float(out.cost[j]), xs.copy(), us.copy()
         return best
 
     def collision_free(self, states) -> np.ndarray:
@@ -266,9 +308,10 @@ class LQRRRTstar(ob.Planner):
             return 0
         cand = cand[np.argsort(-gain[gain > 0])[: self.max_candidates]]
         m = cand.size
-        out = self.space.steer_batch(np.repeat(x_new[None], m, 0), self.X[cand], self.K[cand], self.S[cand])
+        locs = [self.space.local(x) for x in self.X[cand]]
+        out = self.space.steer_many(np.repeat(x_new[None], m, 0), self.X[cand], locs, self.space.connect_budget)
         new_cost = c_new + out.cost
-        better = out.reached & (new_cost < self.cost[cand])
+        better = out.feasible() & (new_cost < self.cost[cand])
         if not better.any():
             return 0
         better &= self.collision_free(out.states)
@@ -282,6 +325,7 @@ class LQRRRTstar(ob.Planner):
             self.parent[j] = i_new
             self.children[i_new].append(j)
             self.edges[j] = (xs.copy(), us.copy())
+            self.edge_target[j] = self.X[j]
             self._shift_subtree(j, new_cost[k] - self.cost[j])
             count += 1
         self.rewires += count
@@ -310,18 +354,42 @@ class LQRRRTstar(ob.Planner):
         ext = self.extend(i_near, x_rand, loc_rand, budget)
         if ext is None:
             return False
-        states, controls, reached = ext
+        states, controls, reached, ext_cost, target = ext
         x_new = states[-1]
         try:
-            loc_new = loc_rand if reached else self.space.local(x_new)
+            loc_new = self.space.local(x_new)
         except OmplLqrError:
             return False
         near = self.near(x_new, loc_new)
-        parent, edge_cost, xs, us = self.choose_parent(x_new, loc_new, near, (i_near, states, controls))
-        i_new = self._add_node(x_new, parent, self.cost[parent] + edge_cost, loc_new, (xs, us))
+        parent, edge_cost, xs, us = self.choose_parent(x_new, loc_new, near, (i_near, states, controls, ext_cost))
+        edge_target = target if (parent == i_near and xs is states) else x_new
+        i_new = self._add_node(x_new, parent, self.cost[parent] + edge_cost, loc_new, (xs, us), edge_target)
         self.rewire(i_new, near)
         self._check_goal(i_new)
+        if self.connect_goal and not self.at_goal[i_new]:
+            self.connect_to_goal(i_new)
         return True
+
+    def connect_to_goal(self, i: int) -> int:
+        """Try the direct LQR steer node i -> goal; add a goal node when it is feasible,
+        collision-free and beats the best solution. Returns the new node or -1."""
+        if self._goal_x is None or self._goal_loc is None:
+            return -1
+        out = self.space.steer_many(self.X[i][None], self._goal_x[None], self._goal_loc, self.space.connect_budget)
+        total = self.cost[i] + float(out.cost[0])
+        if not out.feasible()[0] or total >= self._best_goal_cost():
+            return -1
+        xs, us = out.trajectory(0)
+        if not self.collision_free(xs[None])[0]:
+            return -1
+        j = self._add_node(self._goal_x.copy(), i, total, self._goal_loc, (xs.copy(), us.copy()))
+        self._check_goal(j)
+        self.goal_connections += 1
+        return j
+
+    def _best_goal_cost(self) -> float:
+        b = self._best_goal_node()
+        return float(self.cost[b]) if b >= 0 else math.inf
 
     # ------------------------------------------------------------------ goal
     def _goal_setup(self, goal, si) -> None:
@@ -337,6 +405,12 @@ class LQRRRTstar(ob.Planner):
             goal.sampleGoal(s)
             self._goal_x = self.space.to_numpy(s)
         self._tmp_state = si.allocState()
+        self._goal_loc = None
+        if self._goal_x is not None:
+            try:
+                self._goal_loc = self.space.local(self._goal_x)
+            except OmplLqrError:
+                self._goal_loc = None
 
     def _check_goal(self, i: int) -> None:
         fn = getattr(self._goal, "distances", None)
@@ -381,6 +455,20 @@ class LQRRRTstar(ob.Planner):
         return self.space.to_trajectory(xs, us, {"planner": self.getName(), "cost": float(self.cost[i]),
                                                  "nodes": self.node_path(i)})
 
+    def check_nonlinear(self, i: int | None = None) -> dict:
+        """Fly node i's path (default: the best) on the NONLINEAR model with each edge's LQR
+        controller (u = clip(K (x - edge target)), same step counts) and compare with the planned
+        (linear closed-loop) path: ``collision_free`` of the flown path, ``max_deviation`` (max state
+        error norm), ``end_error`` (flown end vs node i), ``states`` (flown, (N+1, d))."""
+        i = self.best_node if i is None else i
+        chain = self.node_path(i)
+        steps = [len(self.edges[j][1]) for j in chain[1:]]
+        flown, _ = self.space.track_nonlinear(self.X[chain[0]], self.edge_target[chain[1:]], steps)
+        planned, _ = self.dense_path(i)
+        err = np.linalg.norm(flown - planned, axis=1)
+        return {"collision_free": bool(self.checker.trajectories_free(flown[None])[0]),
+                "max_deviation": float(err.max()), "end_error": float(err[-1]), "states": flown}
+
     def _path(self, si, i: int):
         xs, _ = self.dense_path(i)
         states = [self.space.new_state(si, x) for x in xs]
@@ -412,6 +500,8 @@ class LQRRRTstar(ob.Planner):
             self._check_goal(0)
         else:
             self._goal_setup(pdef.getGoal(), si)
+        anchors = [self.X[0]] + ([self._goal_x] if self._goal_x is not None else [])
+        self._box = self.space.sampling_box(anchors, self.attitude_band)
         reported = self.best_cost
         while not ptc():
             self.iterate()
@@ -430,6 +520,8 @@ class LQRRRTstar(ob.Planner):
             self.best_node, self.best_cost = best, float(self.cost[best])
             if self.cost[best] < reported - 1e-12:
                 self._report(si, pdef, best, False, 0.0)
+            if self.verify_nonlinear and self.space.steer_model == "linear":
+                self.nonlinear_check = self.check_nonlinear(best)
             return ob.PlannerStatus(ob.PlannerStatus.EXACT_SOLUTION)
         if self.n <= 1:
             return ob.PlannerStatus(ob.PlannerStatus.TIMEOUT)
@@ -456,3 +548,11 @@ class LQRRRTstar(ob.Planner):
                 index.append(pd.addVertex(v))
         for i in range(1, self.n):
             pd.addEdge(index[int(self.parent[i])], index[i])
+
+
+def _limit_scale(controls: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
+    """The largest alpha in (0, 1] with alpha * controls inside [low, high] (linear in the offset)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        over = np.maximum(np.where(controls > 0, controls / high, 0.0), np.where(controls < 0, controls / low, 0.0))
+    worst = float(np.nanmax(over)) if over.size else 0.0
+    return 1.0 if worst <= 1.0 else 0.999 / worst

@@ -20,7 +20,8 @@ from ..errors import InputError
 
 OBJECTIVES = ("lqr", "path_length")
 OURS = "LQRRRTstar"
-SPACE_KEYS = ("dt", "steer_steps", "Q", "R", "reach_tolerance")
+SPACE_KEYS = ("dt", "steer_steps", "Q", "R", "reach_tolerance", "metric", "attitude_bin", "steer_model",
+              "connect_steps")
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,10 @@ from ..discretize import series_discretization
 from ..errors import InputError
 from ..lqr import dlqr
 from ..trajectory import Trajectory
-from .fastmodel import LockedArmBase, LoopBatch, ProjectedSystem, batched_dynamics
+from .fastmodel import AffineBatch, LockedArmBase, LoopBatch, ProjectedSystem, batched_dynamics
+
+SETTINGS = ("dt", "steer_steps", "Q", "R", "reach_tolerance", "metric", "attitude_bin", "steer_model",
+            "connect_steps")
 
 
 @dataclass(frozen=True)
@@ -44,6 +47,29 @@ class LocalLQR:
     s: np.ndarray
     c: float
     K: np.ndarray
+    entry: int = -1     # index of the cached linear model (:class:`LinearEntry`) this LQR uses
+
+
+@dataclass(frozen=True)
+class LinearEntry:
+    """The discrete LQR about one operating point and its closed loop, precomputed for steering.
+
+    ``Phi[k] = A_cl^k`` (k = 0..horizon), ``KPhi[k] = K A_cl^k`` (the input after k steps per unit
+    initial offset), ``M[k] = Phi[k]' S Phi[k]`` (V after k steps = 1/2 dx0' M[k] dx0)."""
+
+    x_op: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    K: np.ndarray
+    S: np.ndarray
+    Phi: np.ndarray
+    KPhi: np.ndarray
+    M: np.ndarray
+    G: np.ndarray      # G[k] = sum_{j<k} A_cl^j: response to a constant drift per step
+
+
+METRICS = ("sample", "attitude_grid", "goal")
+STEER_MODELS = ("linear", "nonlinear")
 
 
 @dataclass
@@ -56,6 +82,11 @@ class SteerBatch:
     steps: np.ndarray
     cost: np.ndarray
     reached: np.ndarray
+    within_limits: np.ndarray | None = None   # (m,) controls inside the input limits (None: clipped)
+
+    def feasible(self) -> np.ndarray:
+        """(m,) reached and inside the input limits."""
+        return self.reached if self.within_limits is None else self.reached & self.within_limits
 
     def trajectory(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """(states (n+1, d), controls (n, nu)) of rollout ``i``."""
@@ -92,7 +123,8 @@ class LQRSpace:
 
     def __init__(self, system, *, planned="base", bounds, Q=None, R=None, dt: float = 0.1,
                  steer_steps: int = 30, x_fixed=None, reach_tolerance: float = 1e-2,
-                 u_limits="default", cache_size: int = 50_000):
+                 u_limits="default", cache_size: int = 50_000, metric: str = "attitude_grid",
+                 attitude_bin: float = 0.25, steer_model: str = "linear", connect_steps: int | None = None):
         self.system = system
         self.full_nx, self.full_nu = int(system.nx), int(system.nu)
         self.x_fixed = np.zeros(self.full_nx) if x_fixed is None else as_array(x_fixed, "x_fixed", (self.full_nx,))
@@ -106,10 +138,17 @@ class LQRSpace:
         if np.any(self.high <= self.low):
             raise InputError("bounds", (self.low.tolist(), self.high.tolist()), "every high must exceed its low")
         self.Q, self.R = np.eye(d), np.eye(m)
-        self._configure(Q=Q, R=R, dt=dt, steer_steps=steer_steps, reach_tolerance=reach_tolerance)
+        self.attitude_indices, self.rate_indices = self._attitude_and_rates(system)
+        self.connect_steps = None
+        self.goal_point = None
+        self._configure(Q=Q, R=R, dt=dt, steer_steps=steer_steps, reach_tolerance=reach_tolerance,
+                        metric=metric, attitude_bin=attitude_bin, steer_model=steer_model,
+                        connect_steps=connect_steps)
         self.u_low, self.u_high = self._input_limits(system, u_limits)
         self._cache: dict[bytes, LocalLQR] = {}
         self._cache_size = int(cache_size)
+        self._entries: list[LinearEntry] = []
+        self._entry_index: dict[bytes, int] = {}
         self._ompl_space = None
         self.linearizations = 0
 
@@ -135,6 +174,18 @@ class LQRSpace:
             else np.arange(system.nu)
         return idx, inputs, ProjectedSystem(system, idx, inputs, self.x_fixed, self.u_fixed)
 
+    def _attitude_and_rates(self, system):
+        """Planned-coordinate indices of the base attitude and of all velocities (robots), else
+        (empty, empty): the attitude grid then quantises every coordinate."""
+        layout = getattr(system, "layout", None)
+        if layout is None:
+            return np.zeros(0, int), np.zeros(0, int)
+        where = {int(j): i for i, j in enumerate(self.planned)}
+        def pick(sl):
+            return np.array([where[j] for j in np.arange(layout.nx)[sl] if j in where], int)
+        rates = np.concatenate([pick(layout.linear_velocity), pick(layout.attitude_rate), pick(layout.joint_rates)])
+        return pick(layout.attitude), rates
+
     def _input_limits(self, system, u_limits):
         m = self.inputs.size
         if isinstance(u_limits, str) and u_limits == "default":
@@ -147,8 +198,25 @@ class LQRSpace:
         lo, hi = u_limits
         return as_array(lo, "u_limits.low", (m,)), as_array(hi, "u_limits.high", (m,))
 
-    def _configure(self, Q=None, R=None, dt=None, steer_steps=None, reach_tolerance=None) -> None:
+    def _configure(self, Q=None, R=None, dt=None, steer_steps=None, reach_tolerance=None, metric=None,
+                   attitude_bin=None, steer_model=None, connect_steps=None) -> None:
         """Validate and set the LQR settings that are given (None keeps the current value)."""
+        if metric is not None:
+            if metric not in METRICS:
+                raise InputError("metric", metric, f"must be one of {METRICS}")
+            self.metric = metric
+        if attitude_bin is not None:
+            if not (np.isfinite(attitude_bin) and attitude_bin > 0):
+                raise InputError("attitude_bin", attitude_bin, "must be a positive angle in rad")
+            self.attitude_bin = float(attitude_bin)
+        if steer_model is not None:
+            if steer_model not in STEER_MODELS:
+                raise InputError("steer_model", steer_model, f"must be one of {STEER_MODELS}")
+            self.steer_model = steer_model
+        if connect_steps is not None:
+            if int(connect_steps) < 1:
+                raise InputError("connect_steps", connect_steps, "must be >= 1")
+            self.connect_steps = int(connect_steps)
         if Q is not None:
             self.Q = check_symmetric_psd(_weight(Q, self.nx, "Q"), "Q")
         if R is not None:
@@ -169,13 +237,14 @@ class LQRSpace:
     def replace(self, **settings) -> "LQRSpace":
         """A copy with other LQR settings (dt, steer_steps, Q, R, reach_tolerance) sharing the model,
         bounds and the owned OMPL space (so it plans on the same SpaceInformation)."""
-        bad = sorted(set(settings) - {"dt", "steer_steps", "Q", "R", "reach_tolerance"})
+        bad = sorted(set(settings) - set(SETTINGS))
         if bad:
             raise InputError(bad[0], settings[bad[0]], "not an LQRSpace setting")
         self.ompl_space()  # built before the copy, so both share it
         other = copy.copy(self)
         other._configure(**settings)
         other._cache = {}
+        other._entries, other._entry_index = [], {}
         other.linearizations = 0
         return other
 
@@ -250,26 +319,86 @@ class LQRSpace:
         shape = (self.nx,) if n is None else (int(n), self.nx)
         return rng.uniform(self.low, self.high, size=shape)
 
+    def sampling_box(self, anchors, attitude_band: float | None = 0.3) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of the default sampling: the bounds, with the attitude narrowed to within
+        ``attitude_band`` rad of the ``anchors`` (start/goal attitudes; None = full bounds)."""
+        low, high = self.low.copy(), self.high.copy()
+        idx = self.attitude_indices
+        if attitude_band is None or idx.size == 0:
+            return low, high
+        A = np.atleast_2d(np.asarray(anchors, float))[:, idx]
+        low[idx] = np.maximum(low[idx], A.min(axis=0) - attitude_band)
+        high[idx] = np.minimum(high[idx], A.max(axis=0) + attitude_band)
+        return low, high
+
     def in_bounds(self, X) -> np.ndarray:
         X = np.atleast_2d(X)
         return np.all((X >= self.low) & (X <= self.high), axis=1)
 
     # ------------------------------------------------------------------ the LQR metric
+    @property
+    def connect_budget(self) -> int:
+        """Step budget of connections (choose-parent, rewire, goal): ``connect_steps`` or 4 x
+        ``steer_steps`` (the slowest closed-loop mode needs that long to reach a target)."""
+        return self.connect_steps if self.connect_steps is not None else 4 * self.steer_steps
+
+    def operating_point(self, x) -> tuple[bytes, np.ndarray]:
+        """(cache key, linearisation point) of the LQR used for target ``x`` (see ``metric``):
+        ``sample``: x itself; ``goal``: the goal (``goal_point``, else the held state);
+        ``attitude_grid``: at rest (velocities 0) at the attitude rounded to ``attitude_bin``
+        (systems without an attitude: every coordinate rounded)."""
+        x = np.asarray(x, float)
+        if self.metric == "sample":
+            return x.tobytes(), x
+        rest = self.project(self.x_fixed).copy()
+        rest[self.rate_indices] = 0.0
+        if self.metric == "goal":
+            return b"goal", (self.goal_point if self.goal_point is not None else rest)
+        if isinstance(self.dynamics, AffineBatch):  # one linear model everywhere
+            return b"affine", rest
+        idx = self.attitude_indices if self.attitude_indices.size else np.arange(self.nx)
+        q = np.round(x[idx] / self.attitude_bin)
+        rest[idx] = q * self.attitude_bin
+        return q.astype(np.int64).tobytes(), rest
+
+    def entry(self, i: int) -> LinearEntry:
+        return self._entries[i]
+
+    def _linear_entry(self, key: bytes, x_op: np.ndarray) -> int:
+        hit = self._entry_index.get(key)
+        if hit is not None:
+            return hit
+        A, B = self.dynamics.jacobians(x_op, np.zeros(self.nu))
+        Ad, Bd = series_discretization(np.asarray(A, float), np.asarray(B, float), self.dt)
+        sol = dlqr(Ad, Bd, self.Q, self.R)
+        N = max(self.connect_budget, self.steer_steps)
+        Acl = Ad + Bd @ sol.K
+        Phi = np.empty((N + 1, self.nx, self.nx))
+        Phi[0] = np.eye(self.nx)
+        for k in range(N):
+            Phi[k + 1] = Acl @ Phi[k]
+        KPhi = np.einsum("ij,kjl->kil", sol.K, Phi[:N])
+        M = np.einsum("kji,jl,klm->kim", Phi, sol.S, Phi)
+        G = np.concatenate([np.zeros((1, self.nx, self.nx)), np.cumsum(Phi[:N], axis=0)])
+        self._entries.append(LinearEntry(x_op.copy(), Ad, Bd, sol.K, sol.S, Phi, KPhi, M, G))
+        self._entry_index[key] = len(self._entries) - 1
+        self.linearizations += 1
+        return len(self._entries) - 1
+
     def local(self, x) -> LocalLQR:
-        """(S, s, c, K) of the LQR about ``x`` (linearised there, u = 0), cached per state."""
+        """(S, s, c, K) of the LQR for target ``x`` (about its operating point, u = 0), cached per
+        state and per operating point (:meth:`operating_point`)."""
         x = np.asarray(x, float)
         key = x.tobytes()
         hit = self._cache.get(key)
         if hit is not None:
             return hit
-        A, B = self.dynamics.jacobians(x, np.zeros(self.nu))
-        Ad, Bd = series_discretization(np.asarray(A, float), np.asarray(B, float), self.dt)
-        sol = dlqr(Ad, Bd, self.Q, self.R)
-        loc = LocalLQR(x.copy(), sol.S, np.zeros(self.nx), 0.0, sol.K)
+        e = self._linear_entry(*self.operating_point(x))
+        ent = self._entries[e]
+        loc = LocalLQR(x.copy(), ent.S, np.zeros(self.nx), 0.0, ent.K, e)
         if len(self._cache) >= self._cache_size:
             self._cache.pop(next(iter(self._cache)))
         self._cache[key] = loc
-        self.linearizations += 1
         return loc
 
     def cost_to_go(self, nodes, target, local: LocalLQR | None = None) -> np.ndarray:
@@ -350,13 +479,83 @@ class LQRSpace:
                 active &= ~now
             states[:, k + 1] = X
 
+    def steer_linear(self, X0, targets, entries, max_steps: int | None = None) -> SteerBatch:
+        """m steers on the LINEAR closed loop about each target in one einsum: with dx = x - target,
+        u = K dx and the model linearised at the operating point x_op (at rest),
+        dx_{k+1} = A_cl dx_k + g, g = (A - I)(target - x_op) (nonzero when the target moves), so
+        dx_k = A_cl^k dx_0 + G_k g. entries[i] is the :class:`LinearEntry` id of target i (one id
+        for all). A steer reaches its target at the first k with V_k <= reach_tolerance V_0 (end
+        state := target; only rest targets can be reached); cost = the stage-cost sum over the
+        taken steps (= V_0 - V_k for a rest target); ``within_limits``: every input inside limits."""
+        X = np.array(X0, float, ndmin=2)
+        T = np.asarray(targets, float).reshape(X.shape)
+        m = X.shape[0]
+        N = self.steer_steps if max_steps is None else int(max_steps)
+        ids = np.broadcast_to(np.asarray(entries, int), (m,))
+        dx0 = X - T
+        if np.all(ids == ids[0]):
+            ent = self._entries[int(ids[0])]
+            if ent.Phi.shape[0] <= N:
+                raise InputError("max_steps", N, f"exceeds the precomputed horizon {ent.Phi.shape[0] - 1}")
+            g = (T - ent.x_op) @ (ent.A - np.eye(self.nx)).T       # drift of a target that moves
+            dX = np.einsum("kij,mj->mki", ent.Phi[: N + 1], dx0) + np.einsum("kij,mj->mki", ent.G[: N + 1], g)
+            K = np.broadcast_to(ent.K, (m,) + ent.K.shape)
+            S = np.broadcast_to(ent.S, (m,) + ent.S.shape)
+        else:
+            ents = [self._entries[i] for i in ids]
+            g = np.stack([(T[j] - e.x_op) @ (e.A - np.eye(self.nx)).T for j, e in enumerate(ents)])
+            dX = (np.einsum("mkij,mj->mki", np.stack([e.Phi[: N + 1] for e in ents]), dx0)
+                  + np.einsum("mkij,mj->mki", np.stack([e.G[: N + 1] for e in ents]), g))
+            K = np.stack([e.K for e in ents])
+            S = np.stack([e.S for e in ents])
+        U = np.einsum("mij,mkj->mki", K, dX[:, :N])
+        V = 0.5 * np.einsum("mki,mij,mkj->mk", dX, S, dX)
+        tol = self.reach_tolerance * np.maximum(V[:, 0], 1e-12)
+        hit = V <= tol[:, None]
+        reached = hit.any(axis=1)
+        steps = np.where(reached, np.argmax(hit, axis=1), N)
+        k = np.arange(N + 1)
+        after = k[None, :] >= steps[:, None]                      # (m, N+1): at/after the end
+        end = np.where(reached[:, None], 0.0, dX[np.arange(m), steps])
+        dX = np.where(after[:, :, None], end[:, None, :], dX)
+        U = np.where(after[:, :N, None], 0.0, U)
+        within = np.all((U >= self.u_low) & (U <= self.u_high), axis=(1, 2))
+        live = ~after[:, :N]
+        cost = 0.5 * (np.einsum("mki,ij,mkj->mk", dX[:, :N], self.Q, dX[:, :N])
+                      + np.einsum("mki,ij,mkj->mk", U, self.R, U))
+        cost = np.where(live, cost, 0.0).sum(axis=1)
+        return SteerBatch(T[:, None, :] + dX, U, steps, cost, reached, within)
+
+    def steer_many(self, X0, targets, locals_, max_steps: int | None = None) -> SteerBatch:
+        """Steer X0[i] -> targets[i] with the LQR ``locals_[i]`` (a LocalLQR or a list of them) on
+        the model ``steer_model`` says (linear closed loop, or clipped nonlinear RK4 rollout)."""
+        X = np.array(X0, float, ndmin=2)
+        locs = [locals_] * X.shape[0] if isinstance(locals_, LocalLQR) else list(locals_)
+        if self.steer_model == "linear":
+            return self.steer_linear(X, targets, np.array([l.entry for l in locs]), max_steps)
+        return self.steer_batch(X, targets, np.array([l.K for l in locs]), np.array([l.S for l in locs]), max_steps)
+
+    def track_nonlinear(self, x0, targets, steps) -> tuple[np.ndarray, np.ndarray]:
+        """Fly a chain of edges on the nonlinear RK4 model: edge j runs u = clip(K_j (x - t_j)) for
+        steps[j] steps (K_j of target t_j). Returns (states (sum+1, d), controls (sum, nu))."""
+        x = np.asarray(x0, float)[None].copy()
+        xs, us = [x[0].copy()], []
+        with np.errstate(all="ignore"):
+            for t, n in zip(np.asarray(targets, float), steps):
+                K = self.local(t).K
+                for _ in range(int(n)):
+                    u = np.clip((x - t) @ K.T, self.u_low, self.u_high)
+                    x = self.rk4_batch(x, u)
+                    xs.append(x[0].copy())
+                    us.append(u[0])
+        return np.array(xs), np.array(us).reshape(-1, self.nu)
+
     def steer(self, x_from, x_to, max_steps: int | None = None) -> Steer:
         """The LQR steering from ``x_from`` towards ``x_to``, truncated at ``max_steps`` (default
         ``steer_steps``): (states (n+1, d), controls (n, nu), cost, reached)."""
         x_from = as_array(x_from, "x_from", (self.nx,))
         x_to = as_array(x_to, "x_to", (self.nx,))
-        loc = self.local(x_to)
-        out = self.steer_batch(x_from[None], x_to[None], loc.K[None], loc.S[None], max_steps)
+        out = self.steer_many(x_from[None], x_to[None], self.local(x_to), max_steps)
         xs, us = out.trajectory(0)
         return Steer(xs.copy(), us.copy(), float(out.cost[0]), bool(out.reached[0]))
 
