@@ -11,12 +11,12 @@ bounds:
   velocity: 0.2            # m/s per axis (Astrobee nominal flight mode)
   attitude_rate: 0.1745    # rad/s per axis
 
-start: {position: [0.9, -0.9, 0.2], attitude: [0.0, 0.0, 0.0]}
+start: {position: [-0.5, -0.6, 0.1], attitude: [0.0, 0.0, -1.570796]}
 
 printer:                   # cube keep-out; printed parts wait at `pickup` (part centre)
-  center: [0.0, 0.0, 0.0]
+  center: [0.0, 0.5, 0.0]
   size: 0.5
-  pickup: [0.5, 0.0, 0.0]
+  pickup: [0.0, 0.0, 0.0]
 
 part:
   semi_axes: [0.1, 0.1, 0.1]   # physical part [m]
@@ -27,8 +27,8 @@ safety_factor: 1.2         # the paper's P_obs safety factor: part semi-axes x 1
 
 structure:                 # the scene module's pyramid helper: 6 + 3 + 1 parts, bottom layer first
   layout: pyramid
-  base_center: [2.2, 0.0, -0.2]
-  spacing: 0.3             # centre distance of neighbouring parts [m]
+  base_center: [1.1, 0.25, -0.2]
+  spacing: 0.4             # centre distance of neighbouring parts [m]
   levels: 3
 
 arm:
@@ -37,13 +37,21 @@ arm:
   move_time: 3.0           # s per arm move
 
 approach:
-  retreat: 0.2             # back-off after a release [m]
+  yaw: -1.570796           # preferred heading: the arm points along +y (printer and structure both at +y)
+  order: far_first         # within a layer, the parts farthest along the arm direction first
+  retreat: 0.2             # back-off after a release [m] ...
+  retreat_rise: 0.5        # ... climbing 0.5 m per metre
   yaw_candidates: 24
 
 planner:
   name: lqr_rrtstar
-  time_per_leg: 1.0        # planning budget per leg [s]
-  smoothing: true
+  time_per_leg: 1.5        # planning budget per leg [s]; doubled on a retry
+  retries: 2
+  smoothing: true          # shortcut the planner's path (OMPL PathSimplifier, densely re-checked)
+  retime:                  # LQR re-timing of the smoothed path (Q = I, R = input_weight I)
+    input_weight: 0.02
+    advance_tol: 0.25      # the set-point runs this far ahead [m, rad]
+    final_tol: 0.005
 
 controller:
   name: nmpc

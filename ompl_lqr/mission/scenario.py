@@ -49,8 +49,8 @@ NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Vec3 = tuple[Finite, Finite, Finite]
 PositiveVec3 = tuple[Positive, Positive, Positive]
 DEFAULT_SCENARIO = "pyramid_assembly"
-COMFORT = 0.2          # base clearances above this [m] rank equal when choosing an approach yaw
-OUTWARD_WEIGHT = 0.5   # then prefer bases farther (horizontally) from the structure's centre
+COMFORT = 0.1          # base clearances above this [m] rank equal when choosing an approach yaw
+YAW_WEIGHT = 0.1       # [m / rad]: a turn away from approach.yaw costs this much clearance
 LAYER_TOLERANCE = 0.02  # parts whose centres differ by less than this in z share a layer [m]
 
 
@@ -112,15 +112,34 @@ class ArmSpec(_Spec):
 
 
 class ApproachSpec(_Spec):
+    """How the base meets a part: preferably with heading ``yaw`` (arm direction Rz(yaw) (-1, 0, 0)
+    for the Astrobee arm), and, within a layer, the parts farthest along the arm direction first, so
+    the parts already placed never stand between the base and the next one."""
+
+    yaw: Annotated[float, Field(ge=-np.pi, le=np.pi)] = 0.0
+    order: Literal["far_first", "as_given"] = "far_first"
     retreat: Positive = 0.2                               # back-off after a release [m]
+    retreat_rise: NonNegative = 0.0                       # climb per metre of back-off (1: at 45 deg)
     yaw_candidates: Annotated[int, Field(ge=1, le=360)] = 24
+
+
+class RetimeSettings(_Spec):
+    """LQR re-timing of the smoothed path: the regulator's input weight (R = w I, Q = I) sets how
+    briskly it flies; the set-point runs ``advance_tol`` ahead; ``final_tol`` ends the reference."""
+
+    input_weight: Positive = 0.02
+    advance_tol: Positive = 0.25
+    final_tol: Positive = 0.005
+    dt: Positive = 0.1
 
 
 class PlannerSettings(_Spec):
     name: str = "lqr_rrtstar"
     time_per_leg: Positive = 1.0        # planning budget per leg [s]
+    retries: Annotated[int, Field(ge=0, le=5)] = 2   # re-plan with twice the budget when no exact solution
     smoothing: bool = True
-    options: dict[str, Any] = {}        # passed to the planner by name
+    retime: RetimeSettings = RetimeSettings()
+    options: dict[str, Any] = {}        # problem: PlanningProblem.from_scene options; params: planner parameters
 
 
 class ControllerSettings(_Spec):
@@ -218,17 +237,19 @@ class Scenario(_Spec):
 
     # ------------------------------------------------------------------ geometry
     def targets(self) -> np.ndarray:
-        """(n, 3) part centres in assembly order."""
-        return self.structure.targets()
+        """(n, 3) part centres in assembly order: layer by layer from the bottom; within a layer as
+        given or (``approach.order: far_first``) farthest along the approach direction first."""
+        targets = self.structure.targets()
+        if self.approach.order == "as_given":
+            return targets
+        arm = np.array([-np.cos(self.approach.yaw), -np.sin(self.approach.yaw), 0.0])
+        layers = _layer_index(targets[:, 2])
+        order = sorted(range(len(targets)), key=lambda i: (layers[i], -round(float(targets[i] @ arm), 6), i))
+        return targets[order]
 
     def layers(self) -> np.ndarray:
-        """(n,) layer index of each part (0 = bottom), by height."""
-        z = self.targets()[:, 2]
-        levels: list[float] = []
-        for value in np.sort(z):
-            if not levels or value - levels[-1] > LAYER_TOLERANCE:
-                levels.append(float(value))
-        return np.array([int(np.argmin(np.abs(np.asarray(levels) - v))) for v in z], dtype=int)
+        """(n,) layer index of each part of :meth:`targets` (0 = bottom), by height."""
+        return _layer_index(self.targets()[:, 2])
 
     def inflation(self) -> Inflation:
         return Inflation(robot_radius=self.robot_radius, safety_factor=self.safety_factor)
@@ -245,32 +266,36 @@ class Scenario(_Spec):
         """
         grasp, retract = self._joints(robot)
         offset = robot.end_effector_position(robot.hover_state(joints=grasp))
-        targets = self.targets()
+        targets, layers = self.targets(), self.layers()
         _check_parts_apart(targets, self.part.semi_axes)
         keep = self.initial_keepouts()
         pickup = np.asarray(self.printer.pickup, dtype=float)
         if not keep.meshes.is_free(pickup, max(self.part.semi_axes)):
             raise SceneError("printer.pickup", self.printer.pickup, "the waiting part would overlap the printer cube")
-        yaws = np.linspace(-np.pi, np.pi, self.approach.yaw_candidates, endpoint=False)
-        centre = targets.mean(axis=0)
+        yaws = np.sort(np.angle(np.exp(1j * (self.approach.yaw + np.linspace(
+            0.0, 2 * np.pi, self.approach.yaw_candidates, endpoint=False)))))
         tasks = []
         for i, target in enumerate(targets):
             field = f"structure.parts[{i}]"
-            pick_base, pick_yaw = self._reach(pickup, offset, yaws, keep, "printer.pickup", self.printer.center)
-            place_base, place_yaw = self._reach(target, offset, yaws, keep, field, centre)
+            pick_base, pick_yaw = self._reach(pickup, offset, yaws, keep, "printer.pickup")
+            place_base, place_yaw = self._reach(target, offset, yaws, keep, field)
             away = place_base - target
             away[2] = 0.0
             away /= max(np.linalg.norm(away), 1e-12)
-            retreat_base = place_base + self.approach.retreat * away
+            away[2] = self.approach.retreat_rise
+            retreat_base = place_base + self.approach.retreat * away / np.linalg.norm(away)
             after = keep.with_part(target, self.part.matrix(), name=f"part_{i}")
             line = place_base + np.linspace(0.0, 1.0, 21)[:, None] * (retreat_base - place_base)
-            if not np.all(keep.is_free(line)) or not after.is_free(retreat_base):
+            free = np.atleast_1d(keep.is_free(line))
+            if not free.all() or not after.is_free(retreat_base):
+                where = line[np.argmin(free)] if not free.all() else retreat_base
+                hit = (keep.blocking(where) if not free.all() else after.blocking(where)) or ["?"]
                 raise SceneError("approach.retreat", self.approach.retreat,
-                                 f"backing off from part {i} does not leave every keep-out "
-                                 f"(blocked by {(after.blocking(retreat_base) or keep.blocking(line[-1])) or '?'})")
+                                 f"backing off from part {i} to {np.round(retreat_base, 3).tolist()} does not "
+                                 f"clear every keep-out ({hit[0]!r} at {np.round(where, 3).tolist()})")
             self._check_in_bounds(retreat_base, field)
             tasks.append(PartTask(
-                index=i, layer=int(self.layers()[i]), target=target.copy(), pickup=pickup.copy(),
+                index=i, layer=int(layers[i]), target=target.copy(), pickup=pickup.copy(),
                 pick_state=robot.hover_state(pick_base, (0.0, 0.0, pick_yaw), grasp),
                 place_state=robot.hover_state(place_base, (0.0, 0.0, place_yaw), grasp),
                 retreat_state=robot.hover_state(retreat_base, (0.0, 0.0, place_yaw), retract)))
@@ -293,21 +318,19 @@ class Scenario(_Spec):
                 raise SceneError(f"arm.{name}", getattr(self.arm, name), f"robot {robot.name} has {n} arm joints")
         return np.asarray(self.arm.grasp, dtype=float), np.asarray(self.arm.retract, dtype=float)
 
-    def _reach(self, point, offset, yaws, keep: KeepOuts, field: str, away_from) -> tuple[np.ndarray, float]:
+    def _reach(self, point, offset, yaws, keep: KeepOuts, field: str) -> tuple[np.ndarray, float]:
         """The base position and yaw, among ``yaws``, that put the end-effector on ``point``: clear of
-        every keep-out (clearances above ``COMFORT`` count the same) and then as far as possible,
-        horizontally, from ``away_from`` (the structure's or the printer's centre), so the robot
-        reaches in from outside. Ties go to the smallest |yaw|."""
+        every keep-out (clearances above ``COMFORT`` count the same) and turned as little as possible
+        from ``approach.yaw`` (``YAW_WEIGHT``), so the robot flies without turning when it can."""
         c, s = np.cos(yaws), np.sin(yaws)
         rotated = np.stack([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1],
                             np.full_like(c, offset[2])], axis=1)
         bases = np.asarray(point, dtype=float)[None] - rotated
         clearance = np.atleast_1d(keep.clearance(bases)) if len(keep.names) else np.full(len(yaws), np.inf)
         inside = np.array([self.bounds.position.contains(b) for b in bases])
-        outward = np.linalg.norm((bases - np.asarray(away_from, dtype=float))[:, :2], axis=1)
-        score = np.where(inside & (clearance > 0), np.minimum(clearance, COMFORT) + OUTWARD_WEIGHT * outward, -np.inf)
-        best = np.flatnonzero(score >= score.max() - 1e-9)
-        k = int(best[np.argmin(np.abs(yaws[best]))])
+        turn = np.abs(np.angle(np.exp(1j * (yaws - self.approach.yaw))))
+        score = np.where(inside & (clearance > 0), np.minimum(clearance, COMFORT) - YAW_WEIGHT * turn, -np.inf)
+        k = int(np.argmax(score))
         if not np.isfinite(score[k]):
             where = "inside bounds.position" if not inside.any() else "clear of the keep-outs"
             k = int(np.argmax(np.where(inside, clearance, -np.inf))) if inside.any() else k
@@ -333,6 +356,15 @@ class PartTask:
     pick_state: np.ndarray
     place_state: np.ndarray
     retreat_state: np.ndarray
+
+
+def _layer_index(z: np.ndarray) -> np.ndarray:
+    """Layer of each height (0 = lowest); heights within LAYER_TOLERANCE share a layer."""
+    levels: list[float] = []
+    for value in np.sort(z):
+        if not levels or value - levels[-1] > LAYER_TOLERANCE:
+            levels.append(float(value))
+    return np.array([int(np.argmin(np.abs(np.asarray(levels) - v))) for v in z], dtype=int)
 
 
 def _check_parts_apart(targets: np.ndarray, semi_axes) -> None:

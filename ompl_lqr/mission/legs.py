@@ -1,0 +1,141 @@
+"""Adapters between the mission and the planning / control packages: the only place that knows
+their call signatures, so an API change there touches this file alone.
+
+* :func:`plan_leg`: LQR-RRT* (or any named planner) from start to goal in a leg's scene, then
+  shortcut smoothing and LQR re-timing -> planned, smoothed, re-timed trajectories + statistics.
+* :func:`manipulation_reference`: a rest-to-rest move (arm joints and/or a short base move) for the
+  grasp and release phases, which need no planner.
+* :func:`track_leg`: the named controller flies a reference on the nonlinear plant (the robot).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import OmplLqrError, PlanningError
+from ..trajectory import Trajectory
+
+
+@dataclass
+class PlannedLeg:
+    planned: Trajectory
+    smoothed: Trajectory
+    retimed: Trajectory
+    stats: dict = field(default_factory=dict)   # planning_time_s, tree_size, lqr_cost, smoothing_gain, settling_time_s
+    waypoints: np.ndarray | None = None         # the re-timing set-points (M, nx) ...
+    waypoint_times: np.ndarray | None = None    # ... and when each became active [s] (Fig. 6)
+
+
+@dataclass
+class TrackedLeg:
+    flown: Trajectory
+    stats: dict = field(default_factory=dict)   # solve_time_ms {mean, p95, max}, status counts, errors
+    log: object = None                          # the simulator's SimulationLog (saved next to flown.npz)
+
+
+# ---------------------------------------------------------------------------- planning
+def plan_leg(robot, scene, settings, *, seed: int, joints=None, x0=None) -> PlannedLeg:
+    """Plan, smooth and re-time the base motion of one leg in ``scene`` (a :class:`~ompl_lqr.scene.Scene`
+    whose start/goal are the leg's). ``settings``: the scenario's PlannerSettings; ``joints``: the
+    arm angles held during the leg; ``x0``: the full start state (default: the scene's start)."""
+    from ..planning.problem import PlanningProblem
+    from ..planning.retiming import PlannedStateMap, RetimingOptions, SetpointTracker, retime_path
+    from ..planning.smoothing import PolylineCheck, ompl_shortcut
+
+    lay = robot.layout
+    options = dict(settings.options)
+    problem = PlanningProblem.from_scene(scene, robot, planned="base", **options.pop("problem", {}))
+    params = options.pop("params", {})
+    budget, spent = settings.time_per_leg, 0.0
+    for attempt in range(settings.retries + 1):
+        result = problem.solve(settings.name, time=budget, **params)
+        spent += result.planning_time
+        if result.solved and result.exact:
+            break
+        budget *= 2.0
+    else:
+        raise PlanningError(f"planner {settings.name} found no exact solution in {settings.retries + 1} attempts "
+                            f"({spent:.1f} s; last: {result.status}, tree of {result.tree_size} states)")
+    states = np.asarray(result.states, dtype=float)
+    meta = {"robot": robot.name, "scene": scene.name, "planner": settings.name, "state_names":
+            [lay.state_names()[i] for i in lay.base_states]}
+    planned = result.trajectory if result.trajectory is not None else _untimed(states, "planned", meta)
+    planned.meta.update(meta, kind="planned")
+    low, high = scene.bounds.base_box()
+    if settings.smoothing:
+        check = PolylineCheck.from_keepouts(scene.keepouts, position=(0, 1, 2), lower=low, upper=high)
+        smooth = ompl_shortcut(problem.si, states, goal=problem.goal_region, method="max", check=check)
+        path, gain = smooth.path, smooth.length_gain
+    else:
+        path, gain = states, 0.0
+    goal = problem.goal  # the planner stops within its goal tolerance: end the path on the goal itself
+    if np.linalg.norm(path[-1] - goal) > 1e-9:
+        path = np.vstack([path, goal])
+    smoothed = _untimed(path, "smoothed", meta)
+    held = PlannedStateMap.robot_base(robot, joints)
+    start = held.embed(path[0]) if x0 is None else np.asarray(x0, dtype=float)
+    rt = settings.retime
+    tracker = SetpointTracker(robot, h=rt.dt, R=rt.input_weight * np.eye(robot.nu), limits=robot.limits)
+    retime = retime_path(tracker, held.embed(path),
+                         RetimingOptions(channels=tuple(range(6)), advance_tol=rt.advance_tol, final_tol=rt.final_tol),
+                         keepouts=scene.keepouts, x0=start)
+    if not retime.reached:
+        raise PlanningError(f"LQR re-timing did not reach the goal within {RetimingOptions().max_time:g} s")
+    retimed = retime.trajectory
+    retimed.meta.update(meta, kind="retimed", state_names=lay.state_names(), input_names=lay.input_names())
+    stats = {"planner": settings.name, "status": result.status, "planning_time_s": spent, "attempts": attempt + 1,
+             "tree_size": int(result.tree_size), "lqr_cost": float(result.cost), "smoothing_gain": float(gain),
+             "settling_time_s": float(retime.settling_time), "retimed_duration_s": retimed.duration,
+             "retime_min_clearance_m": float(retime.min_clearance), "waypoints": int(len(path))}
+    return PlannedLeg(planned, smoothed, retimed, stats, retime.waypoints, retime.waypoint_times)
+
+
+def _untimed(states: np.ndarray, kind: str, meta: dict) -> Trajectory:
+    """A path without timing: t = 0, 1, 2, ... and no inputs (the Trajectory convention)."""
+    states = np.atleast_2d(states)
+    return Trajectory(np.arange(len(states), dtype=float), states, np.zeros((len(states), 0)), {**meta, "kind": kind})
+
+
+# ---------------------------------------------------------------------------- control
+def manipulation_reference(robot, start, goal, duration: float, dt: float) -> Trajectory:
+    """A smooth rest-to-rest move of every coordinate from ``start`` to ``goal`` (full states)."""
+    from ..control.reference import rest_to_rest_reference
+
+    ref = rest_to_rest_reference(robot, _at_rest(robot, start), _at_rest(robot, goal), duration, dt=min(dt, 0.05))
+    ref.meta.update(kind="retimed", source="manipulation")
+    return ref
+
+
+def track_leg(robot, reference: Trajectory, x0, keepouts, settings, *, joint_targets=None) -> TrackedLeg:
+    """Fly ``reference`` from ``x0`` with the controller named in ``settings`` (ControllerSettings);
+    the MPCs get the active keep-outs as ellipsoids (the cube by its enclosing ellipsoid)."""
+    from ..control import make_controller
+    from ..control.reference import full_state_reference
+    from ..control.simulator import simulate
+
+    reference = full_state_reference(reference, robot, joint_targets)
+    options = dict(settings.options)
+    if settings.name != "lqr":
+        options.setdefault("horizon", settings.horizon)
+        options.setdefault("keepouts", keepouts.as_ellipsoids() if len(keepouts.names) else None)
+    start = time.perf_counter()
+    try:
+        controller = make_controller(settings.name, robot, dt=settings.dt, **options)
+    except TypeError as exc:  # an option the controller does not take
+        raise OmplLqrError(f"controller {settings.name!r}: {exc}") from None
+    build = time.perf_counter() - start
+    log = simulate(robot, controller, reference, x0, duration=reference.duration + settings.settle_time,
+                   keepouts=keepouts.ellipsoids if len(keepouts.ellipsoids) else None)
+    summary = log.summary()
+    stats = {"controller": settings.name, "build_time_s": build, "steps": summary["steps"],
+             "solve_time_ms": summary["solve_time_ms"], "status_counts": summary["status_counts"],
+             "position_error_m": summary["position_error_m"]}
+    return TrackedLeg(log.to_trajectory(), stats, log)
+
+
+def _at_rest(robot, x) -> np.ndarray:
+    x = np.array(x, dtype=float)
+    x[robot.layout.rates] = 0.0
+    return x
