@@ -163,6 +163,7 @@ class LQRRRTstar(ob.Planner):
         self.solutions_found = 0
         self.goal_connections = 0
         self.nonlinear_check = None
+        self._last_V = None
         self._box = (self.space.low, self.space.high)
         self.best_cost = math.inf
         self.best_node = -1
@@ -218,7 +219,9 @@ class LQRRRTstar(ob.Planner):
 
     def nearest(self, x_rand, local) -> int:
         """argmin over all nodes of the LQR cost-to-go to x_rand (one vectorised evaluation)."""
-        return int(np.argmin(self.space.cost_to_go(self.X[: self.n], x_rand, local)))
+        V = self.space.cost_to_go(self.X[: self.n], x_rand, local)
+        self._last_V = (x_rand.tobytes(), local.entry, self.n, V)   # near() reuses it when x_new = x_rand
+        return int(np.argmin(V))
 
     def extend(self, i_near: int, x_rand, local, max_steps: int | None = None):
         """LQR steer from node i_near towards x_rand (step budget), cut before the first collision.
@@ -252,7 +255,11 @@ class LQRRRTstar(ob.Planner):
     def near(self, x_new, local) -> np.ndarray:
         """Near nodes: V_new(x') <= gamma (log n / n)^(1/n_x), or the k nearest; at most max_near."""
         n = self.n
-        V = self.space.cost_to_go(self.X[:n], x_new, local)
+        last = getattr(self, "_last_V", None)
+        if last is not None and last[0] == np.asarray(x_new, float).tobytes() and last[1] == local.entry and last[2] == n:
+            V = last[3]
+        else:
+            V = self.space.cost_to_go(self.X[:n], x_new, local)
         if self.gamma is not None:
             radius = self.gamma * (math.log(n + 1) / (n + 1)) ** (1.0 / self.space.nx)
             idx = np.flatnonzero(V <= radius)

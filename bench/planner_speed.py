@@ -1,0 +1,73 @@
+"""LQR-RRT* speed on printer_to_site (Astrobee base, 12 planned states).
+
+    python bench/planner_speed.py iter 1000 3000 10000   # ms/iteration at those tree sizes
+    python bench/planner_speed.py first 20 10            # first-solution time over 20 seeds, 10 s cap
+    python bench/planner_speed.py cost 3 10              # path_cost after 10 s: ours vs og.RRTstar (2 objectives)
+"""
+import sys
+import time
+
+import numpy as np
+from ompl import util as ou
+
+from ompl_lqr.planning.problem import PlanningProblem
+from ompl_lqr.scene import Scene
+
+ou.setLogLevel(ou.LOG_NONE)
+
+
+def problem():
+    return PlanningProblem.from_scene(Scene.load("printer_to_site"))
+
+
+def iteration_times(sizes, repeats=200):
+    pr = problem()
+    p = pr.make_planner("lqr_rrtstar", seed=0)
+    pr.ss.setPlanner(p)
+    pr.ss.solve(0.01)
+    out = {}
+    for n in sorted(sizes):
+        while p.n < n:
+            p.iterate()
+        t0, i0 = time.perf_counter(), p.iterations
+        for _ in range(repeats):
+            p.iterate()
+        out[n] = (time.perf_counter() - t0) / (p.iterations - i0) * 1e3
+        print(f"nodes {n}: {out[n]:.2f} ms/iteration", flush=True)
+    return out
+
+
+def first_solutions(seeds, cap):
+    pr = problem()
+    times = []
+    for seed in range(seeds):
+        r = pr.solve("lqr_rrtstar", time=cap, seed=seed, stop_on_first=True)
+        t = r.progress["first_solution_time"] if r.exact else None
+        times.append(t)
+        print(f"seed {seed}: exact={r.exact} first={t} nodes={r.tree_size}", flush=True)
+    ok = [t for t in times if t is not None]
+    print(f"first solution: median {np.median(ok):.3f} s, max {max(ok):.3f} s, success {len(ok)}/{seeds} within {cap} s")
+
+
+def costs(seeds, budget):
+    pr = problem()
+    for name in ("lqr_rrtstar", "rrtstar", "rrtstar_lqr"):
+        vals = []
+        for seed in range(seeds):
+            kw = {"seed": seed} if name == "lqr_rrtstar" else {}
+            r = pr.solve(name, time=budget, **kw)
+            vals.append(r.cost if r.exact else np.inf)
+        print(f"{name}: path_cost after {budget} s over {seeds} runs: median {np.median(vals):.2f} "
+              f"({', '.join(f'{v:.2f}' for v in vals)})", flush=True)
+
+
+if __name__ == "__main__":
+    what, args = sys.argv[1], [float(a) for a in sys.argv[2:]]
+    if what == "iter":
+        iteration_times([int(a) for a in args] or [1000, 3000, 10000])
+    elif what == "first":
+        first_solutions(int(args[0]) if args else 20, args[1] if len(args) > 1 else 10.0)
+    elif what == "cost":
+        costs(int(args[0]) if args else 3, args[1] if len(args) > 1 else 10.0)
+    else:
+        raise SystemExit(__doc__)
