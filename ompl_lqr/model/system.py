@@ -47,7 +47,7 @@ class DynamicsFunction:
             if jacobians is None:
                 xs, us = ca.MX.sym("x", self.nx), ca.MX.sym("u", self.nu)
                 y = f(xs, us)
-                jac = ca.Function("jac", [xs, us], [ca.jacobian(y, xs), ca.jacobian(y, us)])
+                jac = ca.Function("f_jacobians", [xs, us], [ca.jacobian(y, xs), ca.jacobian(y, us)])
                 self._jac = lambda x, u: tuple(np.asarray(m) for m in jac(x, u))
 
     @classmethod
