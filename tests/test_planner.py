@@ -19,7 +19,7 @@ def _grown_planner(iterations=150, **kw):
 
 def test_nearest_and_near_match_plain_loops():
     pr, p = _grown_planner()
-    sp, n = pr.space, p.n
+    sp, n = p.space, p.n
     assert n > 20
     x = sp.sample_uniform(np.random.default_rng(3))
     loc = sp.local(x)
@@ -119,3 +119,16 @@ def test_printer_to_site_solves_exact_and_the_nonlinear_flight_is_collision_free
     assert check is not None and check["collision_free"]
     assert pr.checker.trajectories_free(check["states"][None])[0]
     assert check["max_deviation"] < 0.5
+
+
+def test_incremental_metric_equals_direct_evaluation():
+    pr, p = _grown_planner()
+    rng, sp = np.random.default_rng(5), p.space
+    for _ in range(3):
+        x = sp.sample_uniform(rng)
+        loc = sp.local(x)
+        assert loc.entry >= 0 and p.space.entry(loc.entry).S is loc.S   # the shared-S path is taken
+        np.testing.assert_allclose(p.metric_to_all(x, loc), sp.cost_to_go(p.X[: p.n], x, loc),
+                                   rtol=1e-9, atol=1e-9)
+        for _ in range(20):   # the tree grows: the per-entry rows are extended, not recomputed
+            p.iterate()

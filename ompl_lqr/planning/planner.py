@@ -164,6 +164,7 @@ class LQRRRTstar(ob.Planner):
         self.goal_connections = 0
         self.nonlinear_check = None
         self._last_V = None
+        self._metric_rows: dict = {}   # entry -> (X S rows, X'SX, rows filled) for metric_to_all
         self._box = (self.space.low, self.space.high)
         self.best_cost = math.inf
         self.best_node = -1
@@ -219,7 +220,7 @@ class LQRRRTstar(ob.Planner):
 
     def nearest(self, x_rand, local) -> int:
         """argmin over all nodes of the LQR cost-to-go to x_rand (one vectorised evaluation)."""
-        V = self.space.cost_to_go(self.X[: self.n], x_rand, local)
+        V = self.metric_to_all(x_rand, local)
         self._last_V = (x_rand.tobytes(), local.entry, self.n, V)   # near() reuses it when x_new = x_rand
         return int(np.argmin(V))
 
@@ -252,6 +253,28 @@ class LQRRRTstar(ob.Planner):
         states, controls = states[: first + 1].copy(), controls[:first].copy()
         return states, controls, bool(out.reached[0]) and full, sp.edge_cost(states, controls, target), target
 
+    def metric_to_all(self, x, local) -> np.ndarray:
+        """(n,) V_x(node) for every node. With a shared (cached) S, expanded as
+        1/2 X'SX - x'S X + 1/2 x'Sx with Y = X S and X'SX kept per cache entry and extended only
+        by the nodes added since: one (n, d) mat-vec instead of an (n, d, d) product."""
+        n = self.n
+        shared = 0 <= local.entry < len(self.space._entries) and self.space.entry(local.entry).S is local.S
+        if not shared or self.space.metric == "sample":  # per-sample S, or an LQR of another space
+            return self.space.cost_to_go(self.X[:n], x, local)
+        Y, q, done = self._metric_rows.get(local.entry, (None, None, 0))
+        if Y is None or Y.shape[0] < n:
+            cap = self.X.shape[0]
+            Y2, q2 = np.empty((cap, self.space.nx)), np.empty(cap)
+            if Y is not None:
+                Y2[:done], q2[:done] = Y[:done], q[:done]
+            Y, q = Y2, q2
+        if done < n:
+            Y[done:n] = self.X[done:n] @ local.S
+            q[done:n] = np.einsum("ni,ni->n", Y[done:n], self.X[done:n])
+        self._metric_rows[local.entry] = (Y, q, n)
+        x = np.asarray(x, float)
+        return 0.5 * q[:n] - Y[:n] @ x + 0.5 * (x @ local.S @ x)
+
     def near(self, x_new, local) -> np.ndarray:
         """Near nodes: V_new(x') <= gamma (log n / n)^(1/n_x), or the k nearest; at most max_near."""
         n = self.n
@@ -259,7 +282,7 @@ class LQRRRTstar(ob.Planner):
         if last is not None and last[0] == np.asarray(x_new, float).tobytes() and last[1] == local.entry and last[2] == n:
             V = last[3]
         else:
-            V = self.space.cost_to_go(self.X[:n], x_new, local)
+            V = self.metric_to_all(x_new, local)
         if self.gamma is not None:
             radius = self.gamma * (math.log(n + 1) / (n + 1)) ** (1.0 / self.space.nx)
             idx = np.flatnonzero(V <= radius)
