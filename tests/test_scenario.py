@@ -24,7 +24,9 @@ def test_default_scenario_is_the_paper_pyramid(astrobee):
     targets = sc.targets()
     assert targets.shape == (10, 3)
     assert np.bincount(sc.layers()).tolist() == [6, 3, 1]
-    np.testing.assert_allclose(targets, pyramid_layout(sc.structure.base_center, sc.structure.spacing, 3))
+    helper = pyramid_layout(sc.structure.base_center, sc.structure.spacing, 3)
+    np.testing.assert_allclose(np.sort(targets, axis=0), np.sort(helper, axis=0))   # same parts, reordered
+    assert np.all(np.diff(targets[:, 2]) >= -1e-12)                                  # bottom layer first
     assert sc.arm.grasp[0] == pytest.approx(np.pi / 4, abs=1e-6)
 
 
@@ -45,12 +47,19 @@ def test_reach_poses_put_the_end_effector_on_the_part(astrobee):
         keep = after
 
 
-def test_reach_prefers_the_outside_of_the_structure(astrobee):
+def test_far_parts_first_and_no_turning(astrobee):
     sc = Scenario.load()
-    centre = sc.targets().mean(axis=0)
-    for task in sc.tasks(astrobee)[:6]:  # the bottom layer: the base stands farther out than the part
-        base = task.place_state[:2]
-        assert np.linalg.norm(base - centre[:2]) > np.linalg.norm(task.target[:2] - centre[:2])
+    arm = np.array([-np.cos(sc.approach.yaw), -np.sin(sc.approach.yaw), 0.0])
+    layers = sc.layers()
+    reach = sc.targets() @ arm
+    for layer in set(layers):
+        assert np.all(np.diff(reach[layers == layer]) <= 1e-9)       # farthest along the arm first
+    yaw = astrobee.layout.attitude.start + 2
+    for task in sc.tasks(astrobee):     # this layout needs no turn: every pose keeps the preferred heading
+        for x in (task.pick_state, task.place_state, task.retreat_state):
+            assert x[yaw] == pytest.approx(sc.approach.yaw, abs=1e-9)
+    as_given = Scenario.from_dict({**sc.to_dict(), "approach": {**sc.to_dict()["approach"], "order": "as_given"}})
+    np.testing.assert_allclose(as_given.targets(), pyramid_layout(sc.structure.base_center, sc.structure.spacing, 3))
 
 
 def test_overrides(astrobee):
@@ -102,11 +111,11 @@ def test_geometry_errors(doc, astrobee):
     with pytest.raises(SceneError) as err:
         Scenario.from_dict(overlapping).tasks(astrobee)
     assert err.value.field.startswith("structure.parts[")
-    in_printer = _bad(doc, ("printer", "pickup"), [0.1, 0.0, 0.0])
+    in_printer = _bad(doc, ("printer", "pickup"), [0.0, 0.4, 0.0])
     with pytest.raises(SceneError) as err:
         Scenario.from_dict(in_printer).tasks(astrobee)
     assert err.value.field == "printer.pickup"
-    start_inside = _bad(doc, ("start", "position"), [0.0, 0.0, 0.3])
+    start_inside = _bad(doc, ("start", "position"), [0.0, 0.5, 0.3])
     with pytest.raises(SceneError) as err:
         Scenario.from_dict(start_inside).start_state(astrobee)
     assert err.value.field == "start.position" and "printer" in str(err.value)

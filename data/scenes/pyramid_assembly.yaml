@@ -34,7 +34,7 @@ structure:                 # the scene module's pyramid helper: 6 + 3 + 1 parts,
 arm:
   grasp: [0.785398, 0.0]   # pi/4 rad while holding a part (paper)
   retract: [0.0, 0.0]      # 0 rad while moving empty
-  move_time: 3.0           # s per arm move
+  move_time: 2.0           # s per arm move
 
 approach:
   yaw: -1.570796           # preferred heading: the arm points along +y (printer and structure both at +y)
@@ -45,7 +45,7 @@ approach:
 
 planner:
   name: lqr_rrtstar
-  time_per_leg: 1.5        # planning budget per leg [s]; doubled on a retry
+  time_per_leg: 1.0        # planning budget per leg [s]; doubled on a retry
   retries: 2
   smoothing: true          # shortcut the planner's path (OMPL PathSimplifier, densely re-checked)
   retime:                  # LQR re-timing of the smoothed path (Q = I, R = input_weight I)
@@ -57,7 +57,7 @@ controller:
   name: nmpc
   dt: 0.1                  # control step [s]
   horizon: 10              # the paper's N_p
-  settle_time: 2.0         # simulated past the reference's end [s]
+  settle_time: 1.0         # simulated past the reference end [s]
 
 checks:
   placement_tolerance: 0.05   # |end-effector at release - part target| [m]

@@ -50,7 +50,10 @@ class Timeline:
             if max_step:
                 local = traj.t - traj.t[0]
                 keep = np.unique(np.r_[np.searchsorted(local, np.arange(0.0, local[-1], max_step)), len(traj) - 1])
-            ts.append(t0 + traj.t[keep] - traj.t[0])
+            t = t0 + traj.t[keep] - traj.t[0]
+            if ts and t[0] <= ts[-1][-1] + 1e-9:   # a leg starts where the last one ended: one sample
+                keep, t = keep[1:], t[1:]
+            ts.append(t)
             xs.append(traj.x[keep])
             ls.append(np.full(keep.size, index))
         if not ts:

@@ -1,0 +1,166 @@
+"""The assembly mission: the leg loop with stand-in adapters (fast, exact bookkeeping), and one real
+2-part mission end to end (LQR-RRT*, smoothing, LQR re-timing, NMPC) checking its promises."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ompl_lqr.commands import assemble as assemble_command
+from ompl_lqr.errors import PlanningError
+from ompl_lqr.mission.assembly import AssemblyMission
+from ompl_lqr.mission.legs import PlannedLeg, TrackedLeg, manipulation_reference
+from ompl_lqr.mission.report import write_outputs
+from ompl_lqr.mission.scenario import Scenario
+from ompl_lqr.mission.timeline import CARRIED, PLACED, WAITING
+from ompl_lqr.trajectory import Trajectory
+
+
+# ---------------------------------------------------------------------------- stand-ins
+def straight_plan(robot, scene, settings, *, seed, joints=None, x0=None):
+    """A straight, timed move from start to goal (what a planner + re-timer would hand over)."""
+    lay = robot.layout
+    start, goal = scene.start.state(lay), scene.goal.state(lay)
+    if joints is not None:
+        start[lay.joints] = goal[lay.joints] = joints
+    ref = manipulation_reference(robot, start, goal, 4.0, 0.1)
+    base = ref.x[:, lay.base_states]
+    path = Trajectory(np.arange(len(base), dtype=float), base, np.zeros((len(base), 0)), {"kind": "planned"})
+    smooth = Trajectory(np.arange(2, dtype=float), base[[0, -1]], np.zeros((2, 0)), {"kind": "smoothed"})
+    return PlannedLeg(path, smooth, ref, {"planning_time_s": 0.0, "tree_size": 1, "lqr_cost": 1.0,
+                                          "smoothing_gain": 0.5, "settling_time_s": 3.0},
+                      waypoints=ref.x[[0, -1]], waypoint_times=np.array([0.0, ref.duration]))
+
+
+def perfect_track(robot, reference, x0, keepouts, settings, *, joint_targets=None):
+    """Flies the reference exactly (records the payload so the test can see when it was set)."""
+    x = reference.x.copy()
+    if joint_targets is not None:
+        x[:, robot.layout.joints] = joint_targets
+    flown = Trajectory(reference.t, x, reference.u, {"kind": "flown", "payload_seen": robot.payload})
+    return TrackedLeg(flown, {"solve_time_ms": {"mean": 1.0, "p95": 2.0, "max": 3.0}, "payload": robot.payload})
+
+
+@pytest.fixture(scope="module")
+def small_scenario():
+    return Scenario.load().with_overrides(parts=3)
+
+
+def test_leg_loop_bookkeeping(tmp_path, astrobee, small_scenario):
+    result = AssemblyMission(small_scenario, tmp_path, robot=astrobee, planner=straight_plan,
+                             tracker=perfect_track, progress=False).run()
+    assert result.status == "complete" and result.parts_placed == 3
+    assert [leg.kind for leg in result.legs] == ["to_printer", "grasp", "to_place", "release"] * 3
+    assert astrobee.payload == 0.0                                   # released at the end
+    mass = small_scenario.part.mass
+    assert [leg.tracking["payload"] for leg in result.legs[:4]] == [0.0, 0.0, mass, 0.0]
+    # every placed part is a keep-out for every later leg, and only for those
+    for leg in result.legs:
+        placed_before = {f"part_{p}" for p in range(leg.part)}
+        assert {n for n in leg.keepouts if n.startswith("part_")} == placed_before
+        assert "printer" in leg.keepouts
+    # perfect tracking puts every part exactly on its target
+    for leg in result.legs:
+        if leg.kind == "to_place":
+            assert leg.placement_error_m == pytest.approx(0.0, abs=1e-9)
+    # the timeline knows where each part is
+    tl = result.timeline
+    grasp0 = result.legs[1]
+    ee = np.zeros(3)
+    assert tl.part_states(grasp0.t0 + 0.1, ee)[0][0] == WAITING
+    assert tl.part_states(result.legs[2].t0 + 0.1, ee)[0][0] == CARRIED
+    assert tl.part_states(tl.end_time, ee)[0] == (PLACED, pytest.approx(tl.parts[0].placed_at))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "complete" and len(summary["legs"]) == 12
+
+
+def test_failed_leg_stops_cleanly_with_finished_legs_on_disk(tmp_path, astrobee, small_scenario):
+    calls = []
+
+    def failing_second_plan(robot, scene, settings, **kw):
+        calls.append(scene.name)
+        if len(calls) == 2:
+            raise PlanningError("no exact solution in 0.1 s")
+        return straight_plan(robot, scene, settings, **kw)
+
+    result = AssemblyMission(small_scenario, tmp_path, robot=astrobee, planner=failing_second_plan,
+                             tracker=perfect_track, progress=False).run()
+    assert result.status == "failed" and "02_to_place_part0" in result.reason
+    assert "no exact solution" in result.legs[-1].reason
+    assert [leg.status for leg in result.legs] == ["ok", "ok", "failed"]
+    assert astrobee.payload == 0.0
+    for leg in result.legs[:2]:
+        for path in leg.files.values():
+            assert (tmp_path / path).is_file()
+    failed = json.loads((tmp_path / "legs" / "02_to_place_part0" / "result.json").read_text())
+    assert failed["status"] == "failed" and "no exact solution" in failed["reason"]
+    index = json.loads((tmp_path / "index.json").read_text())
+    assert [e["name"] for e in index["legs"]] == ["00_to_printer_part0", "01_grasp_part0"]
+    outputs = write_outputs(result, astrobee, tmp_path)      # a partial report still renders
+    assert "failed" in (tmp_path / outputs["report"]).read_text()
+
+
+def test_clearance_violation_fails_the_leg(tmp_path, astrobee, small_scenario):
+    def through_the_printer(robot, reference, x0, keepouts, settings, *, joint_targets=None):
+        tracked = perfect_track(robot, reference, x0, keepouts, settings, joint_targets=joint_targets)
+        tracked.flown.x[len(tracked.flown) // 2, :3] = small_scenario.printer.center
+        return tracked
+
+    result = AssemblyMission(small_scenario, tmp_path, robot=astrobee, planner=straight_plan,
+                             tracker=through_the_printer, progress=False).run()
+    assert result.status == "failed"
+    leg = result.legs[0]
+    assert not leg.clearance["clear"] and leg.clearance["closest_keepout"] == "printer"
+    assert leg.clearance["min_clearance_m"] < 0 and "touches keep-out 'printer'" in leg.reason
+
+
+# ---------------------------------------------------------------------------- the real thing
+@pytest.mark.slow
+def test_two_part_mission_end_to_end(tmp_path, astrobee):
+    """`ompl-lqr assemble --parts 2` on a small budget: every promise checked on the files."""
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seed", type=int, default=3)
+    parser.add_argument("-q", "--quiet", action="store_true")
+    assemble_command.add_arguments(parser)
+    out = tmp_path / "assemble"
+    args = parser.parse_args(["--parts", "2", "--time-per-leg", "0.6", "--out", str(out), "--no-progress", "-q"])
+    rc = assemble_command.run(args)
+    summary = json.loads((out / "summary.json").read_text())
+    assert rc == 0, summary["reason"]
+    assert summary["status"] == "complete" and summary["parts_placed"] == 2
+    tol = summary["placement_tolerance_m"]
+    sc = Scenario.load().with_overrides(parts=2)
+    targets = sc.targets()
+    for leg in summary["legs"]:
+        assert leg["status"] == "ok"
+        assert leg["clearance"]["clear"] and leg["clearance"]["min_clearance_m"] > 0
+        if leg["kind"] == "to_place":
+            assert leg["placement_error_m"] <= tol
+            flown = Trajectory.load(out / leg["files"]["flown"])
+            ee = astrobee.end_effector_position(flown.x[-1])
+            assert np.linalg.norm(ee - targets[leg["part"]]) == pytest.approx(leg["placement_error_m"], abs=1e-9)
+        if leg["kind"] in ("to_printer", "to_place"):
+            assert leg["planning"]["tree_size"] > 0 and np.isfinite(leg["planning"]["settling_time_s"])
+            assert leg["tracking"]["solve_time_ms"]["p95"] >= leg["tracking"]["solve_time_ms"]["median"]
+    index = json.loads((out / "index.json").read_text())
+    kinds = {k for e in index["legs"] for k in e["trajectories"]}
+    assert kinds == {"planned", "smoothed", "retimed", "flown"}
+    for entry in index["legs"]:
+        for kind, path in entry["trajectories"].items():
+            traj = Trajectory.load(out / path)
+            assert traj.kind == kind and len(traj) >= 2
+    for name in ("report.md", "summary.md", "summary.csv", "replay.html", "scenario.yaml",
+                 "figures/fig5_lqr_rrtstar_vs_smoothed.png", "figures/fig6_lqr_vs_smoothed.png",
+                 "figures/fig7_controller_states.png", "figures/fig8_snapshots.png"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+        if name.endswith(".png"):
+            assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    report = (out / "report.md").read_text()
+    assert report.count("): clear, min clearance") == len(summary["legs"])
+    for fig in ("fig5", "fig6", "fig7", "fig8"):
+        assert f"figures/{fig}_" in report
+    Scenario.from_yaml(out / "scenario.yaml")                         # the resolved scenario re-loads
+    assert astrobee.payload == 0.0
