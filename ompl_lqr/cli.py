@@ -19,6 +19,7 @@ COMMANDS = [
     ("bench-mpc", "bench_mpc", "time every tracking controller on one closed-loop run past 5 keep-outs"),
     ("plan", "plan", "plan a scene's leg, smooth it by shortcutting, re-time it with LQR"),
     ("bench", "bench", "OMPL Benchmark of the planners on the shipped scenes, Planner Arena database"),
+    ("assemble", "assemble", "the paper's on-orbit assembly mission: plan, smooth, re-time and fly every leg"),
 ]
 
 
