@@ -111,7 +111,7 @@ def test_printer_to_site_solves_exact_and_the_nonlinear_flight_is_collision_free
     from ompl_lqr.scene import Scene
 
     pr = PlanningProblem.from_scene(Scene.load("printer_to_site"))
-    res = pr.solve("lqr_rrtstar", time=5.0, seed=3, stop_on_first=True)  # deterministic: no wall-clock dependence
+    res = pr.solve("lqr_rrtstar", time=4.0, seed=2)   # anytime run: every reported solution is flight-checked
     assert res.exact
     assert pr.checker.trajectories_free(res.states[None])[0]
     assert np.linalg.norm(res.states[-1] - pr.goal) <= 0.05

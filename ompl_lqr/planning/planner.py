@@ -140,7 +140,8 @@ class LQRRRTstar(ob.Planner):
         return {"iterations": self.iterations, "nodes": self.n, "best_cost": self.best_cost,
                 "solutions": self.solutions_found, "first_solution_time": self.first_solution_time,
                 "rewires": self.rewires, "linearizations": self.space.linearizations,
-                "goal_connections": self.goal_connections, "nonlinear_check": self.nonlinear_check}
+                "goal_connections": self.goal_connections,
+                "rejected_solutions": self.rejected_solutions, "nonlinear_check": self.nonlinear_check}
 
     # ------------------------------------------------------------------ tree storage
     def _reset(self) -> None:
@@ -162,6 +163,7 @@ class LQRRRTstar(ob.Planner):
         self.rewires = 0
         self.solutions_found = 0
         self.goal_connections = 0
+        self.rejected_solutions = 0
         self.nonlinear_check = None
         self._last_V = None
         self._metric_rows: dict = {}   # entry -> (X S rows, X'SX, rows filled) for metric_to_all
@@ -417,6 +419,28 @@ class LQRRRTstar(ob.Planner):
         self.goal_connections += 1
         return j
 
+    def _improved_solution(self, reported: float) -> int:
+        """The cheapest goal node below ``reported`` whose flight passes :meth:`flight_ok` (goal
+        nodes that fail are dropped from the goal set), or -1."""
+        while True:
+            b = self._best_goal_node()
+            if b < 0 or self.cost[b] >= reported - 1e-12:
+                return -1
+            if self.flight_ok(b):
+                return b
+            self.at_goal[b] = False
+            self.rejected_solutions += 1
+
+    def flight_ok(self, i: int) -> bool:
+        """With linear steering and ``verify_nonlinear``: node i's path flown on the nonlinear model
+        (:meth:`check_nonlinear`) is collision-free (stored in ``nonlinear_check``)."""
+        if not self.verify_nonlinear or self.space.steer_model != "linear":
+            return True
+        check = self.check_nonlinear(i)
+        if check["collision_free"]:
+            self.nonlinear_check = check
+        return check["collision_free"]
+
     def _best_goal_cost(self) -> float:
         b = self._best_goal_node()
         return float(self.cost[b]) if b >= 0 else math.inf
@@ -535,8 +559,8 @@ class LQRRRTstar(ob.Planner):
         reported = self.best_cost
         while not ptc():
             self.iterate()
-            best = self._best_goal_node()
-            if best >= 0 and self.cost[best] < reported - 1e-12:
+            best = self._improved_solution(reported)
+            if best >= 0:
                 reported = float(self.cost[best])
                 self.best_node, self.best_cost = best, reported
                 self.solutions_found += 1
@@ -545,13 +569,7 @@ class LQRRRTstar(ob.Planner):
                 self._report(si, pdef, best, False, 0.0)
                 if self.stop_on_first:
                     break
-        best = self._best_goal_node()
-        if best >= 0:
-            self.best_node, self.best_cost = best, float(self.cost[best])
-            if self.cost[best] < reported - 1e-12:
-                self._report(si, pdef, best, False, 0.0)
-            if self.verify_nonlinear and self.space.steer_model == "linear":
-                self.nonlinear_check = self.check_nonlinear(best)
+        if math.isfinite(reported):
             return ob.PlannerStatus(ob.PlannerStatus.EXACT_SOLUTION)
         if self.n <= 1:
             return ob.PlannerStatus(ob.PlannerStatus.TIMEOUT)
