@@ -50,15 +50,23 @@ def first_solutions(seeds, cap):
 
 
 def costs(seeds, budget):
+    """path_cost of the returned states and the re-timed LQR cost (the same smoothing + LQR
+    re-timing pipeline as the planner benchmark, postprocess.postprocess) per planner."""
+    from ompl_lqr.planning.postprocess import PostprocessOptions, postprocess
+
     pr = problem()
     for name in ("lqr_rrtstar", "rrtstar", "rrtstar_lqr"):
-        vals = []
+        vals, retimed = [], []
         for seed in range(seeds):
             kw = {"seed": seed} if name == "lqr_rrtstar" else {}
             r = pr.solve(name, time=budget, **kw)
             vals.append(r.cost if r.exact else np.inf)
-        print(f"{name}: path_cost after {budget} s over {seeds} runs: median {np.median(vals):.2f} "
-              f"({', '.join(f'{v:.2f}' for v in vals)})", flush=True)
+            post = postprocess(pr, r.states, rng=np.random.default_rng(seed), options=PostprocessOptions()) \
+                if r.exact else None
+            retimed.append(post.summary()["lqr_cost"] if post is not None else np.inf)
+        print(f"{name}: after {budget} s over {seeds} runs: path_cost median {np.median(vals):.2f} "
+              f"({', '.join(f'{v:.2f}' for v in vals)}); re-timed LQR cost median {np.median(retimed):.2f} "
+              f"({', '.join(f'{v:.2f}' for v in retimed)})", flush=True)
 
 
 if __name__ == "__main__":
