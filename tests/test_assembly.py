@@ -142,6 +142,9 @@ def test_two_part_mission_end_to_end(tmp_path, astrobee):
             flown = Trajectory.load(out / leg["files"]["flown"])
             ee = astrobee.end_effector_position(flown.x[-1])
             assert np.linalg.norm(ee - targets[leg["part"]]) == pytest.approx(leg["placement_error_m"], abs=1e-9)
+            retimed = Trajectory.load(out / leg["files"]["retimed"])      # the arm is held, not planned
+            np.testing.assert_allclose(retimed.x[:, astrobee.layout.joints], np.broadcast_to(sc.arm.grasp, (len(retimed), 2)),
+                                       atol=0.02)
         if leg["kind"] in ("to_printer", "to_place"):
             assert leg["planning"]["tree_size"] > 0 and np.isfinite(leg["planning"]["settling_time_s"])
             assert leg["tracking"]["solve_time_ms"]["p95"] >= leg["tracking"]["solve_time_ms"]["median"]

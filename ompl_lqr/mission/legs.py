@@ -79,7 +79,8 @@ def plan_leg(robot, scene, settings, *, seed: int, joints=None, x0=None) -> Plan
     rt = settings.retime
     tracker = SetpointTracker(robot, h=rt.dt, R=rt.input_weight * np.eye(robot.nu), limits=robot.limits)
     retime = retime_path(tracker, held.embed(path),
-                         RetimingOptions(channels=tuple(range(6)), advance_tol=rt.advance_tol, final_tol=rt.final_tol),
+                         RetimingOptions(channels=tuple(range(lay.n_coords)), advance_tol=rt.advance_tol,
+                                         final_tol=rt.final_tol),
                          keepouts=scene.keepouts, x0=start)
     if not retime.reached:
         raise PlanningError(f"LQR re-timing did not reach the goal within {RetimingOptions().max_time:g} s")
