@@ -498,18 +498,19 @@ class LQRSpace:
             if ent.Phi.shape[0] <= N:
                 raise InputError("max_steps", N, f"exceeds the precomputed horizon {ent.Phi.shape[0] - 1}")
             g = (T - ent.x_op) @ (ent.A - np.eye(self.nx)).T       # drift of a target that moves
-            dX = np.einsum("kij,mj->mki", ent.Phi[: N + 1], dx0) + np.einsum("kij,mj->mki", ent.G[: N + 1], g)
+            # (k, d, d) @ (d, m) -> (k, d, m): plain matmuls (BLAS), not multi-operand einsum
+            dX = (np.matmul(ent.Phi[: N + 1], dx0.T) + np.matmul(ent.G[: N + 1], g.T)).transpose(2, 0, 1)
             K = np.broadcast_to(ent.K, (m,) + ent.K.shape)
             S = np.broadcast_to(ent.S, (m,) + ent.S.shape)
         else:
             ents = [self._entries[i] for i in ids]
             g = np.stack([(T[j] - e.x_op) @ (e.A - np.eye(self.nx)).T for j, e in enumerate(ents)])
-            dX = (np.einsum("mkij,mj->mki", np.stack([e.Phi[: N + 1] for e in ents]), dx0)
-                  + np.einsum("mkij,mj->mki", np.stack([e.G[: N + 1] for e in ents]), g))
+            dX = (np.matmul(np.stack([e.Phi[: N + 1] for e in ents]), dx0[:, None, :, None])
+                  + np.matmul(np.stack([e.G[: N + 1] for e in ents]), g[:, None, :, None]))[..., 0]
             K = np.stack([e.K for e in ents])
             S = np.stack([e.S for e in ents])
-        U = np.einsum("mij,mkj->mki", K, dX[:, :N])
-        V = 0.5 * np.einsum("mki,mij,mkj->mk", dX, S, dX)
+        U = np.matmul(dX[:, :N], np.swapaxes(K, 1, 2))
+        V = 0.5 * (np.matmul(dX, S) * dX).sum(axis=2)
         tol = self.reach_tolerance * np.maximum(V[:, 0], 1e-12)
         hit = V <= tol[:, None]
         reached = hit.any(axis=1)
@@ -521,8 +522,7 @@ class LQRSpace:
         U = np.where(after[:, :N, None], 0.0, U)
         within = np.all((U >= self.u_low) & (U <= self.u_high), axis=(1, 2))
         live = ~after[:, :N]
-        cost = 0.5 * (np.einsum("mki,ij,mkj->mk", dX[:, :N], self.Q, dX[:, :N])
-                      + np.einsum("mki,ij,mkj->mk", U, self.R, U))
+        cost = 0.5 * (((dX[:, :N] @ self.Q) * dX[:, :N]).sum(axis=2) + ((U @ self.R) * U).sum(axis=2))
         cost = np.where(live, cost, 0.0).sum(axis=1)
         return SteerBatch(T[:, None, :] + dX, U, steps, cost, reached, within)
 
