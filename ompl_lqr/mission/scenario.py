@@ -34,14 +34,13 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .. import resources
 from ..errors import InputError, SceneError
 from ..scene import Bounds, EllipsoidSet, Inflation, KeepOuts, MeshKeepOuts, MeshObstacle, Pose, ellipsoid_matrix
 from ..scene import pyramid_layout
-from ..scene.scene import _scene_error  # one translation of pydantic errors for every YAML file
+from ..yamlfile import read_mapping, validation_error
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -187,20 +186,12 @@ class Scenario(_Spec):
         try:
             return cls.model_validate(doc)
         except ValidationError as exc:
-            raise _scene_error(exc, source) from None
+            raise validation_error(exc, source) from None
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "Scenario":
         path = Path(path)
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except OSError as exc:
-            raise SceneError("scenario", str(path), f"cannot read scenario ({exc.strerror})") from None
-        except yaml.YAMLError as exc:
-            raise SceneError("scenario", str(path), f"not valid YAML ({exc})") from None
-        if not isinstance(doc, dict):
-            raise SceneError("scenario", str(path), "a scenario file must be a YAML mapping")
-        return cls.from_dict(doc, str(path))
+        return cls.from_dict(read_mapping(path, "scenario", "scenario", SceneError), str(path))
 
     @classmethod
     def load(cls, name_or_path: str | Path | None = None) -> "Scenario":

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-import yaml
 
 from .. import resources
 from ..checks import as_array
 from ..errors import InputError, ModelError
+from ..yamlfile import read_mapping
 from . import rotations as rot
 from .layout import StateLayout
 from .limits import ActuatorLimits
@@ -37,10 +37,10 @@ class RobotDescription:
     def from_yaml(cls, path: str | Path) -> "RobotDescription":
         path = Path(path)
         try:
-            doc = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ModelError(f"{path}: cannot read robot description ({exc})") from None
-        if not isinstance(doc, dict) or "urdf" not in doc:
+            doc = read_mapping(path, "robot description", "robot description")
+        except InputError as exc:
+            raise ModelError(str(exc)) from None
+        if "urdf" not in doc:
             raise ModelError(f"{path}: field 'urdf' is missing")
         return cls(
             name=str(doc.get("name", path.stem)),

@@ -13,10 +13,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 
 from .. import resources
 from ..errors import InputError
+from ..yamlfile import read_mapping
 
 OBJECTIVES = ("lqr", "path_length")
 OURS = "LQRRRTstar"
@@ -59,14 +59,7 @@ def load_config(name_or_path, directory=None) -> PlannerConfig:
 
 
 def parse_config(path: Path) -> PlannerConfig:
-    try:
-        doc = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise InputError("planner file", str(path), f"cannot read ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise InputError("planner file", str(path), f"not valid YAML ({exc})") from None
-    if not isinstance(doc, dict):
-        raise InputError("planner file", str(path), "must be a YAML mapping")
+    doc = read_mapping(path, "planner file", "planner configuration")
     allowed = {"name", "planner", "objective", "description", "params", "space"}
     unknown = sorted(set(doc) - allowed)
     if unknown:

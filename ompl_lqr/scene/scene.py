@@ -18,6 +18,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr
 from .. import resources
 from ..checks import check_symmetric_psd
 from ..errors import InputError, SceneError
+from ..yamlfile import read_mapping, validation_error
 from .ellipsoid import EllipsoidSet, Motion, ellipsoid_matrix
 from .keepouts import Inflation, KeepOuts
 from .mesh import MeshKeepOuts, MeshObstacle
@@ -237,7 +238,7 @@ class Scene(_Spec):
         try:
             scene = cls.model_validate(doc)
         except ValidationError as exc:
-            raise _scene_error(exc, source) from None
+            raise validation_error(exc, source) from None
         scene._base_dir = Path(base_dir)
         scene._keepouts = scene._build_keepouts()
         scene._check_endpoints()
@@ -246,14 +247,7 @@ class Scene(_Spec):
     @classmethod
     def from_yaml(cls, path: str | Path) -> "Scene":
         path = Path(path)
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except OSError as exc:
-            raise SceneError("file", str(path), f"cannot read scene ({exc.strerror})") from None
-        except yaml.YAMLError as exc:
-            raise SceneError("file", str(path), f"not valid YAML ({exc})") from None
-        if not isinstance(doc, dict):
-            raise SceneError("file", str(path), "a scene file must be a YAML mapping")
+        doc = read_mapping(path, "file", "scene", SceneError)
         return cls.from_dict(doc, path.parent, str(path))
 
     @classmethod
@@ -336,16 +330,3 @@ def _check_unique(names: list[str]) -> None:
         if n in seen:
             raise SceneError("obstacles", n, "obstacle names must be unique")
         seen.add(n)
-
-
-def _scene_error(exc: ValidationError, source: str) -> SceneError:
-    """The first pydantic error as a SceneError: dotted field path, offending value, message."""
-    errors = exc.errors()
-    first = errors[0]
-    path = ""
-    for part in first["loc"]:
-        path += f"[{part}]" if isinstance(part, int) else (f".{part}" if path else str(part))
-    more = f"; {len(errors) - 1} more problem(s)" if len(errors) > 1 else ""
-    cause = (first.get("ctx") or {}).get("error")
-    reason = cause.reason if isinstance(cause, InputError) else first["msg"].removeprefix("Value error, ")
-    return SceneError(path or "scene", first.get("input"), f"{reason} (in {source}{more})")
