@@ -17,8 +17,9 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 install: $(STAMP)
 
+# The main job: the 10-part pyramid assembly on the embedded default scenario -> out/assemble/
 demo: $(STAMP)
-	$(BIN)/ompl-lqr demo
+	$(BIN)/ompl-lqr assemble
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
