@@ -8,8 +8,9 @@ def main():
     robot = RobotModel.load("astrobee_arm")                 # the paper's model (Table 1)
     problem = PlanningProblem.from_scene(Scene.load("printer_to_site"), robot)
     result = problem.solve("lqr_rrtstar", time=2.0)         # or "rrtstar", "bitstar", ... (planners/)
+    first = result.progress.get("first_solution_time")
     print(result.status, f"LQR cost {result.cost:.2f}", f"tree {result.tree_size} states",
-          f"first solution after {result.planning_time:.2f} s" if result.exact else "")
+          f"first solution after {first:.2f} s" if first is not None else "no solution")
 
 
 if __name__ == "__main__":
