@@ -143,3 +143,36 @@ def test_registry_and_settings_errors(astrobee):
     with pytest.raises(InputError, match="weights"):
         make_controller("ltv-mpc", astrobee, weights=TrackingWeights(np.eye(3), np.eye(3)))
     assert isinstance(make_controller("ltv-mpc", astrobee), LTVMPC)
+
+
+def test_soft_keepouts_keep_the_qp_feasible_and_cost_nothing_when_not_needed(astrobee, robot_reference):
+    """A keep-out straight ahead on the reference, too close to leave with the force bounds: hard
+    half-spaces (slack_max=0) make the QP infeasible, the capped L1 slack solves it (slack > 0);
+    where the hard QP is feasible the slack stays zero and the solution equals the hard one."""
+    x = robot_reference.x[30]
+    centre = robot_reference.x[32, :3]
+    keep = EllipsoidSet.from_semi_axes([centre], [0.1, 0.1, 0.1])
+    hard = make_controller("ltv-mpc", astrobee, keepouts=keep, slack_max=0.0, osqp={"max_iter": 2000})
+    soft = make_controller("ltv-mpc", astrobee, keepouts=keep, slack_max=np.inf)
+    for c in (hard, soft):
+        c.reset(robot_reference, robot_reference.x[0])
+    _, info_hard = hard.step(robot_reference.t[30], x)
+    _, info_soft = soft.step(robot_reference.t[30], x)
+    assert info_hard.status != "ok"
+    assert info_soft.status == "ok" and info_soft.constraints["max_slack"] > 1e-3
+    # an obstacle the reference cuts 2 cm into, avoidable: same inputs with and without slack, slack zero
+    normal = np.cross(robot_reference.x[36, :3] - robot_reference.x[34, :3], [0, 0, 1.0])
+    normal /= np.linalg.norm(normal)
+    far = EllipsoidSet.from_semi_axes([robot_reference.x[35, :3] + normal * 0.13], [0.15, 0.15, 0.15])
+    a = make_controller("ltv-mpc", astrobee, keepouts=far, slack_max=0.0, osqp=TIGHT)
+    b = make_controller("ltv-mpc", astrobee, keepouts=far, osqp=TIGHT)
+    for c in (a, b):
+        c.reset(robot_reference, robot_reference.x[0])
+    x = robot_reference.x[22]
+    ua, ia = a.step(robot_reference.t[22], x)
+    ub, ib = b.step(robot_reference.t[22], x)
+    assert ia.status == ib.status == "ok"
+    assert abs(ib.constraints["max_slack"]) < 1e-7 and np.abs(ua - ub).max() < 1e-6
+    assert ib.constraints["min_keepout"] < 0.05               # the keep-out row was active
+    with pytest.raises(InputError, match="slack_penalty"):
+        make_controller("ltv-mpc", astrobee, slack_penalty=0.0)

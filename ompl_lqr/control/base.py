@@ -193,6 +193,31 @@ class KeepOuts:
         h = np.einsum("nmi,nmi->nm", d, Pd) - 1.0
         return h, 2.0 * Pd
 
+    def supporting_halfspaces(self, p_bar: np.ndarray, times, level: float = 0.0):
+        """Half-spaces G (p - q) + h(q) >= level inside {h >= level}: the tangent of h at q, where q is
+        p_bar (N, 3) where it is outside the level set, else p_bar moved radially (in the ellipsoid's
+        metric) onto the level surface. Linearising at a point inside an ellipsoid gives a half-space
+        cutting deep into the free set (often an infeasible QP); the radial projection is the tightest
+        supporting plane in that direction.
+
+        Returns (h(q) (N, M), G (N, M, 3), q (N, M, 3)).
+        """
+        p_bar = np.atleast_2d(p_bar)
+        n = p_bar.shape[0]
+        if not len(self):
+            return np.zeros((n, 0)), np.zeros((n, 0, 3)), np.zeros((n, 0, 3))
+        t = np.broadcast_to(np.asarray(times, dtype=float), (n,))
+        has_motion = getattr(self.ellipsoids, "has_motion", False)
+        centers = np.asarray(self.ellipsoids.centers_at(t if has_motion else None, n))
+        d = p_bar[:, None, :] - centers
+        quad = np.einsum("nmi,mij,nmj->nm", d, self.ellipsoids.P, d)
+        inside = quad < 1.0 + level
+        scale = np.where(inside, np.sqrt((1.0 + level) / np.maximum(quad, 1e-12)), 1.0)
+        d = d * scale[..., None]
+        Pd = np.einsum("mij,nmj->nmi", self.ellipsoids.P, d)
+        h = np.einsum("nmi,nmi->nm", d, Pd) - 1.0
+        return h, 2.0 * Pd, centers + d
+
 
 @dataclass
 class TrackingProblem:

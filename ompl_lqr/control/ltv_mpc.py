@@ -34,7 +34,14 @@ from .base import Controller, StepInfo, register_controller, tracking_problem
 from .reference import sample_on_grid
 
 INF = 1e30   # OSQP's infinity
-DEFAULT_OSQP = {"eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 4000, "polishing": False, "verbose": False,
+# Soft keep-outs: the linearised row is G dp + s >= margin - h with a slack 0 <= s <= slack_max paid
+# for with slack_penalty * s (exact L1 penalty: s = 0 whenever the hard QP is feasible and its
+# multiplier is below the penalty) plus a small quadratic SLACK_WEIGHT * penalty * s^2 / 2 that keeps
+# OSQP well conditioned.
+SLACK_PENALTY = 1e3
+SLACK_MAX = 0.5
+SLACK_WEIGHT = 1e-2
+DEFAULT_OSQP = {"eps_abs": 1e-3, "eps_rel": 1e-3, "max_iter": 4000, "polishing": False, "verbose": False,
                 "warm_starting": True, "adaptive_rho": True, "check_termination": 10}
 
 
@@ -44,13 +51,15 @@ class SparseQPLayout:
     def __init__(self, nx: int, nu: int, N: int, n_keepouts: int, position: slice):
         self.nx, self.nu, self.N, self.M = nx, nu, N, n_keepouts
         self.pos = np.arange(nx)[position]
-        self.n_var = (N + 1) * nx + N * nu
         self.u0 = (N + 1) * nx                       # first input variable
+        self.s0 = self.u0 + N * nu                   # first keep-out slack (N blocks of M)
+        self.n_var = self.s0 + N * n_keepouts
         self.rows_init = 0
         self.rows_dyn = nx                           # N blocks of nx rows
         self.rows_inp = nx + N * nx                  # N blocks of nu rows
         self.rows_keep = self.rows_inp + N * nu      # N blocks of M rows (stages 1..N)
-        self.n_con = self.rows_keep + N * n_keepouts
+        self.rows_slack = self.rows_keep + N * n_keepouts   # N blocks of M rows: 0 <= s <= cap
+        self.n_con = self.rows_slack + N * n_keepouts
         rows, cols = [], []
 
         def block(r0, c0, nr, nc):
@@ -58,7 +67,8 @@ class SparseQPLayout:
             rows.append((r0 + r).ravel())
             cols.append((c0 + c).ravel())
 
-        # Order of the value vector (see values()): I_0, A_k, B_k, -I, I_u, G_k.
+        # Order of the value vector (see values()): I_0, A_k, B_k, -I, I_u, G_k, I_s (keep-out
+        # rows), I_s (slack bound rows).
         rows.append(np.arange(nx))
         cols.append(np.arange(nx))
         for k in range(N):
@@ -73,6 +83,11 @@ class SparseQPLayout:
             for m in range(n_keepouts):
                 rows.append(np.full(self.pos.size, self.rows_keep + k * n_keepouts + m))
                 cols.append((k + 1) * nx + self.pos)
+        n_s = N * n_keepouts
+        rows.append(self.rows_keep + np.arange(n_s))
+        cols.append(self.s0 + np.arange(n_s))
+        rows.append(self.rows_slack + np.arange(n_s))
+        cols.append(self.s0 + np.arange(n_s))
         r, c = np.concatenate(rows), np.concatenate(cols)
         ids = sp.coo_matrix((np.arange(1, r.size + 1, dtype=float), (r, c)), shape=(self.n_con, self.n_var)).tocsc()
         ids.sort_indices()
@@ -83,22 +98,24 @@ class SparseQPLayout:
     def values(self, A: np.ndarray, B: np.ndarray, G: np.ndarray) -> np.ndarray:
         """A's CSC data from the blocks A (N, nx, nx), B (N, nx, nu), G (N, M, 3)."""
         vals = np.concatenate([np.ones(self.nx), A.ravel(), B.ravel(), -np.ones(self.N * self.nx),
-                               np.ones(self.N * self.nu), G.ravel()])
+                               np.ones(self.N * self.nu), G.ravel(), np.ones(2 * self.N * self.M)])
         return vals[self.perm]
 
     def matrix(self, data: np.ndarray) -> sp.csc_matrix:
         return sp.csc_matrix((data, self.A_indices, self.A_indptr), shape=(self.n_con, self.n_var))
 
-    def cost(self, Q: np.ndarray, R: np.ndarray, QN: np.ndarray) -> sp.csc_matrix:
-        """Upper triangle of blkdiag(Q .. Q, Q_N, R .. R) with QN's full upper triangle kept in the
-        pattern (explicit zeros stay, so Px updates keep the same structure)."""
+    def cost(self, Q: np.ndarray, R: np.ndarray, QN: np.ndarray, slack_weight: float = 0.0) -> sp.csc_matrix:
+        """Upper triangle of blkdiag(Q .. Q, Q_N, R .. R, w_s I) with QN's full upper triangle kept in
+        the pattern (explicit zeros stay, so Px updates keep the same structure)."""
         blocks = [Q] * self.N + [QN] + [R] * self.N
+        if self.M:
+            blocks.append(np.eye(self.N * self.M) * slack_weight)
         rows, cols, vals = [], [], []
         offset = 0
         for blk in blocks:
             n = blk.shape[0]
             r, c = np.triu_indices(n)
-            keep = (blk[r, c] != 0) | (blk is QN)
+            keep = (blk[r, c] != 0) | (blk is QN) | (r == c)
             rows.append(offset + r[keep])
             cols.append(offset + c[keep])
             vals.append(blk[r, c][keep])
@@ -111,14 +128,17 @@ class SparseQPLayout:
 
     def shift(self, z: np.ndarray) -> np.ndarray:
         """The plan one step later: stages move forward, the last one repeats."""
-        nx, nu, N = self.nx, self.nu, self.N
+        nx, nu, N, M = self.nx, self.nu, self.N, self.M
         xs = z[: self.u0].reshape(N + 1, nx)
-        us = z[self.u0:].reshape(N, nu)
-        return np.concatenate([np.vstack([xs[1:], xs[-1:]]).ravel(), np.vstack([us[1:], us[-1:]]).ravel()])
+        us = z[self.u0:self.s0].reshape(N, nu)
+        ss = z[self.s0:].reshape(N, M)
+        return np.concatenate([np.vstack([xs[1:], xs[-1:]]).ravel(), np.vstack([us[1:], us[-1:]]).ravel(),
+                               np.vstack([ss[1:], ss[-1:]]).ravel()])
 
     def shift_duals(self, y: np.ndarray) -> np.ndarray:
         out = y.copy()
-        for start, width in ((self.rows_dyn, self.nx), (self.rows_inp, self.nu), (self.rows_keep, self.M)):
+        for start, width in ((self.rows_dyn, self.nx), (self.rows_inp, self.nu), (self.rows_keep, self.M),
+                             (self.rows_slack, self.M)):
             if width == 0:
                 continue
             blk = y[start: start + self.N * width].reshape(self.N, width)
@@ -129,7 +149,16 @@ class SparseQPLayout:
         return z[: self.u0].reshape(self.N + 1, self.nx)
 
     def inputs(self, z: np.ndarray) -> np.ndarray:
-        return z[self.u0:].reshape(self.N, self.nu)
+        return z[self.u0:self.s0].reshape(self.N, self.nu)
+
+    def slacks(self, z: np.ndarray) -> np.ndarray:
+        return z[self.s0:].reshape(self.N, self.M)
+
+    def linear_cost(self, slack_penalty: float) -> np.ndarray:
+        """q: the L1 penalty on the keep-out slacks (they are >= 0), zero elsewhere."""
+        q = np.zeros(self.n_var)
+        q[self.s0:] = slack_penalty
+        return q
 
 
 @register_controller("ltv-mpc")
@@ -142,12 +171,17 @@ class LTVMPC(Controller):
     name = "ltv-mpc"
 
     def __init__(self, system, *, horizon: int = 10, osqp: dict | None = None, keepout_margin: float = 0.02,
-                 **settings):
+                 slack_penalty: float = SLACK_PENALTY, slack_max: float = SLACK_MAX, **settings):
         if int(horizon) < 1:
             raise InputError("horizon", horizon, "must be >= 1 stage")
         if not (np.isfinite(keepout_margin) and keepout_margin >= 0):
             raise InputError("keepout_margin", keepout_margin, "must be a finite value >= 0")
+        if not (np.isfinite(slack_penalty) and slack_penalty > 0):
+            raise InputError("slack_penalty", slack_penalty, "must be a finite value > 0")
+        if not (slack_max >= 0):
+            raise InputError("slack_max", slack_max, "must be >= 0 (0: hard keep-outs, inf: no cap)")
         self.keepout_margin = float(keepout_margin)
+        self.slack_penalty, self.slack_max = float(slack_penalty), float(slack_max)
         self.problem = tracking_problem(system, **settings)
         self.dt = self.problem.dt
         self.N = int(horizon)
@@ -178,12 +212,12 @@ class LTVMPC(Controller):
 
     def _setup_or_update_cost(self, QN: np.ndarray) -> None:
         p, L = self.problem, self.layout
-        P = L.cost(p.weights.Q, p.weights.R, QN)
+        P = L.cost(p.weights.Q, p.weights.R, QN, SLACK_WEIGHT * self.slack_penalty)
         if self.solver is None:
             k0 = 0
             Ax, l, u = self._constraints(k0, self.grid.xs[0], None)
             self.solver = osqp.OSQP()
-            self.solver.setup(P, np.zeros(L.n_var), L.matrix(Ax), l, u, **self.osqp_settings)
+            self.solver.setup(P, L.linear_cost(self.slack_penalty), L.matrix(Ax), l, u, **self.osqp_settings)
             self._P = P
         elif not np.array_equal(QN, self._QN):
             self.solver.update(Px=P.data)
@@ -207,9 +241,12 @@ class LTVMPC(Controller):
             p_ref = p.keepouts.positions(xr[1:])
             pb = p_ref if p_bar is None else p_bar
             t0 = self.grid.t0 + k * self.dt if t is None else t
-            h, G = p.keepouts.linearized(pb, t0 + self.dt * np.arange(1, N + 1))
-            lo[L.rows_keep:] = (self.keepout_margin - h - np.einsum("nmi,ni->nm", G, p_ref - pb)).ravel()
-            hi[L.rows_keep:] = INF
+            h, G, q = p.keepouts.supporting_halfspaces(pb, t0 + self.dt * np.arange(1, N + 1), self.keepout_margin)
+            lo[L.rows_keep:L.rows_slack] = (self.keepout_margin - h
+                                            - np.einsum("nmi,nmi->nm", G, p_ref[:, None, :] - q)).ravel()
+            hi[L.rows_keep:L.rows_slack] = INF
+            lo[L.rows_slack:] = 0.0
+            hi[L.rows_slack:] = min(self.slack_max, INF)
         return L.values(A_all[idx], B_all[idx], G), lo, hi
 
     def qp(self, t: float, x) -> tuple[sp.csc_matrix, np.ndarray, sp.csc_matrix, np.ndarray, np.ndarray]:
@@ -217,7 +254,7 @@ class LTVMPC(Controller):
         x = as_array(x, "x", (self.problem.nx,))
         k = self.grid.index(t)
         Ax, l, u = self._constraints(k, x, self._predicted_positions(k), t)
-        return self._P, np.zeros(self.layout.n_var), self.layout.matrix(Ax), l, u
+        return self._P, self.layout.linear_cost(self.slack_penalty), self.layout.matrix(Ax), l, u
 
     def _predicted_positions(self, k: int) -> np.ndarray | None:
         """Positions of stages 1..N of the previous plan shifted to stage k (None on the first step)."""
@@ -260,6 +297,8 @@ class LTVMPC(Controller):
             if status == osqp.SolverStatus.OSQP_SOLVED_INACCURATE:
                 info.flags.append("inaccurate")
             self._plan = (res.x.copy(), res.y.copy(), k)
+            if L.M:
+                info.constraints["max_slack"] = float(L.slacks(res.x).max())
             u = ur[0] + L.inputs(res.x)[0]
             info.predicted_states = xr + L.states(res.x)
         else:
