@@ -8,11 +8,18 @@ sampled every dt (x_ref,k, u_ref,k). With (A_k, B_k, g_k) the model linearised a
     s.t. dx_0 = x - x_ref,0
          dx_{k+1} = A_k dx_k + B_k du_k + g_k                        k = 0..N-1
          lower - u_ref,k <= du_k <= upper - u_ref,k                  (robot.limits)
-         h_m(pbar_k) + G_m(pbar_k)'(p_ref,k + dp_k - pbar_k) >= margin  k = 1..N, every keep-out m
+         h_m(q_mk) + G_m(q_mk)'(p_ref,k + dp_k - q_mk) + s_mk >= margin  k = 1..N, every keep-out m
+         0 <= s_mk <= slack_max                          (cost + slack_penalty * s + small s^2)
 
-The last row is the first-order Taylor expansion of h(p) = (p-c)'P(p-c) - 1 >= 0 about the
-predicted position pbar_k (the previous solution, shifted; the reference on the first step).
-h is convex, so the half-space is inside the free set: the linearised constraint is conservative.
+The keep-out row is the first-order Taylor expansion of h(p) = (p-c)'P(p-c) - 1 about q_mk: the
+predicted position pbar_k (the previous solution, shifted; the reference on the first step), moved
+radially onto the level set h = margin when it lies inside (:meth:`KeepOuts.supporting_halfspaces`:
+the tangent at an interior point cuts deep into the free set and made the QP infeasible). h is
+convex, so the half-space lies inside the free set. The slack s (exact L1 penalty: zero whenever
+the hard QP is feasible with multipliers below the penalty, checked in the tests) keeps the QP
+feasible when the linearised model cannot leave the half-spaces in time; ``slack_max`` caps it.
+Before this, bench-mpc had 15 steps where OSQP hit max_iter or reported primal infeasibility
+(t = 14-15.5 s, between two keep-outs) and 3 flown states inside a keep-out; now none.
 
 The QP has a fixed sparsity pattern (dense A_k, B_k blocks, 3 entries per keep-out row), so OSQP
 is set up once per controller and every step only calls ``update(Ax=..., l=..., u=...)`` and a
