@@ -164,3 +164,85 @@ def test_trajectory_cost_matches_loop():
     effort = sum((tr.t[k + 1] - tr.t[k]) * float(tr.u[k] @ tr.u[k]) for k in range(len(tr) - 1))
     c = trajectory_cost(tr, [1.0, 0.0], Q, R)
     assert c["lqr_cost"] == pytest.approx(ref) and c["control_effort"] == pytest.approx(effort)
+
+
+# ---------------------------------------------------------------- density-independent set-points, budget
+def test_hover_setpoint_keeps_unlisted_coordinates_and_zeroes_rates():
+    from ompl_lqr.planning.retiming import hover_setpoint
+    x = np.arange(1.0, 17.0)                     # 16-state robot layout: 8 coordinates, 8 rates
+    start = -np.ones(16)
+    r = hover_setpoint(x, (0, 1, 2))             # only positions listed
+    np.testing.assert_array_equal(r[:8], x[:8])  # attitude and joints kept (they used to become 0)
+    np.testing.assert_array_equal(r[8:], 0.0)
+    r = hover_setpoint(x, (0, 1, 2), hold=start)
+    np.testing.assert_array_equal(r[:3], x[:3])
+    np.testing.assert_array_equal(r[3:8], start[3:8])   # unlisted coordinates held at the start value
+    np.testing.assert_array_equal(r[8:], 0.0)
+    np.testing.assert_array_equal(hover_setpoint(x, None), x)
+
+
+def test_simplify_polyline_against_brute_force_distance():
+    from ompl_lqr.planning.retiming import simplify_polyline
+    rng = np.random.default_rng(3)
+    P = np.cumsum(rng.normal(size=(60, 2)) * [1.0, 0.05], axis=0)
+    for tol in (0.01, 0.1, 0.5):
+        S = simplify_polyline(P, tol)
+        np.testing.assert_array_equal(S[0], P[0])
+        np.testing.assert_array_equal(S[-1], P[-1])
+        # every dropped vertex within tol of the kept polyline (plain loop over segments)
+        for p in P:
+            d = min(np.linalg.norm(p - (a + np.clip((p - a) @ (b - a) / max((b - a) @ (b - a), 1e-300), 0, 1) * (b - a)))
+                    for a, b in zip(S[:-1], S[1:]))
+            assert d <= tol + 1e-12
+    assert len(simplify_polyline(P, 0.5)) < len(simplify_polyline(P, 0.01)) <= len(P)
+
+
+def test_retiming_does_not_depend_on_sampling_density():
+    """The same polyline sampled every 1 cm or only at its corners gives the same re-timed cost."""
+    from ompl_lqr.planning.smoothing import interpolate_polyline
+    tracker = di_tracker()
+    corners = np.array([[0, 0, 0, 0], [1, 0, 0, 0], [1, 1, 0, 0], [2, 1, 0, 0]], float)
+    dense = interpolate_polyline(corners, 0.01, (0, 1))
+    dense[1:-1, 2:] = 0.3                        # velocities along the dense path are ignored (hover set-points)
+    opts = RetimingOptions(channels=(0, 1), spacing=0.05)
+    a = retime_path(tracker, corners, opts)
+    b = retime_path(tracker, dense, opts)
+    assert a.reached and b.reached
+    np.testing.assert_allclose(b.waypoints, a.waypoints, atol=1e-9)
+    ca = trajectory_cost(a.trajectory, corners[-1], np.eye(4), np.eye(2))["lqr_cost"]
+    cb = trajectory_cost(b.trajectory, corners[-1], np.eye(4), np.eye(2))["lqr_cost"]
+    assert cb == pytest.approx(ca, rel=1e-9)
+
+
+def test_retiming_step_budget_is_a_clear_failure():
+    tracker = di_tracker(1)
+    res = retime_path(tracker, np.array([[0.0, 0.0], [5.0, 0.0]]), RetimingOptions(channels=(0,), max_steps=20))
+    assert not res.reached and res.status == "step_budget" and res.steps == 20
+    assert len(res.trajectory) == 21
+
+
+def test_gain_cache_key_bins_only_the_given_channels():
+    di = double_integrator(1)
+    exact = SetpointTracker(di, h=0.05)
+    binned = SetpointTracker(di, h=0.05, gain_channels=(1,), gain_resolution=0.1)
+    refs = [np.array([p, 0.0]) for p in np.linspace(0, 1, 50)]
+    for r in refs:
+        exact.gain(r)
+        binned.gain(r)
+    assert len(exact._gains) == 50 and len(binned._gains) == 1
+    np.testing.assert_allclose(binned.gain(refs[7]), exact.gain(refs[7]))   # affine model: same K
+
+
+def test_track_reference_follows_a_timed_trajectory():
+    from ompl_lqr.planning.retiming import track_reference
+    from ompl_lqr.trajectory import Trajectory
+    tracker = di_tracker(1)
+    model = DiscreteModel(double_integrator(1), 0.05)
+    us = np.r_[np.full(20, 0.5), np.full(20, -0.5)][:, None]
+    xs = model.rollout([0.0, 0.0], us)               # a feasible rest-to-rest reference
+    ref = Trajectory(0.05 * np.arange(len(xs)), xs, np.vstack([us, [[0.0]]]), {})
+    res = track_reference(tracker, ref, RetimingOptions(channels=(0,), final_tol=1e-3))
+    assert res.reached and res.status == "reached"
+    n = len(xs)
+    np.testing.assert_allclose(res.trajectory.x[:n], xs, atol=1e-9)   # feed-forward + zero error: exact
+    np.testing.assert_allclose(res.trajectory.x[-1], [xs[-1, 0], 0.0], atol=1e-3)

@@ -17,6 +17,7 @@ metric is quadratic per edge, so it is only comparable between equally spaced pa
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,11 +25,18 @@ import numpy as np
 from ..errors import InputError
 from .objective import path_cost
 from .retiming import (RetimingOptions, RetimingResult, SetpointTracker, dense_clearance, retime_path,
-                       trajectory_cost)
+                       track_reference, trajectory_cost)
 from .smoothing import (PolylineCheck, SmoothingResult, interpolate_polyline, lqr_shortcut, ompl_shortcut,
                         path_length, segments_min_value, tracker_steer)
 
 SMOOTHERS = ("ompl", "lqr", "none")
+REFERENCES = ("path", "trajectory")
+
+
+def replace_options(options, **changes):
+    from dataclasses import replace
+
+    return replace(options, **changes)
 
 
 @dataclass(frozen=True)
@@ -41,8 +49,12 @@ class PostprocessOptions:
     q_config: float = 200.0           # tracking weights: configuration, rates, inputs (~0.15 m/s cruise)
     q_rate: float = 1.0
     r_input: float = 1.0
-    retiming: RetimingOptions = field(default_factory=lambda: RetimingOptions(advance_tol=0.2, spacing=0.05))
+    retiming: RetimingOptions = field(default_factory=lambda: RetimingOptions(
+        advance_tol=0.2, spacing=0.05, simplify_tol=0.01, max_time=120.0, max_steps=1500))
     cost_spacing: float = 0.05
+    gain_resolution: float = 0.02     # rad: the tracker's gain cache key (attitude + joints) resolution
+    reference: str = "path"           # path: re-time the smoothed path's vertices; trajectory: follow the
+    #                                   planner's own time-parameterised trajectory when one is given
 
 
 @dataclass
@@ -84,13 +96,23 @@ def configuration_channels(system) -> tuple[int, ...]:
     return tuple(range(n))
 
 
+def gain_channels(system) -> tuple[int, ...] | None:
+    """The channels a robot's hover linearisation depends on (attitude, joints); None otherwise."""
+    layout = getattr(system, "layout", None)
+    if layout is None:
+        return None
+    idx = np.arange(layout.nx)
+    return tuple(int(i) for i in np.concatenate([idx[layout.attitude], idx[layout.joints]]))
+
+
 def make_tracker(space, options: PostprocessOptions) -> SetpointTracker:
     system = space.system
     conf = configuration_channels(system)
     q = np.full(system.nx, options.q_rate)
     q[list(conf)] = options.q_config
     return SetpointTracker(system, h=options.tracker_h, Q=np.diag(q), R=options.r_input * np.eye(system.nu),
-                           limits=getattr(system, "limits", None))
+                           limits=getattr(system, "limits", None), gain_channels=gain_channels(system),
+                           gain_resolution=options.gain_resolution)
 
 
 def resampled_cost(space, path: np.ndarray, spacing: float) -> float:
@@ -127,21 +149,31 @@ def smooth(problem, states: np.ndarray, options: PostprocessOptions, rng: np.ran
 
 
 def postprocess(problem, states, *, rng: np.random.Generator,
-                options: PostprocessOptions = PostprocessOptions()) -> ProcessedPath:
-    """Smooth, re-time and evaluate one planned path (module doc)."""
+                options: PostprocessOptions = PostprocessOptions(), trajectory=None) -> ProcessedPath:
+    """Smooth, re-time and evaluate one planned path (module doc). ``trajectory``: the planner's
+    time-parameterised solution (LQR-RRT*'s ``solution_trajectory()``, full robot state); with
+    ``options.reference == "trajectory"`` it is followed instead of re-timing the smoothed path."""
     states = np.asarray(states, float)
     if states.ndim != 2 or states.shape[1] != problem.space.nx or len(states) < 2:
         raise InputError("states", states.shape, f"expected a path (n >= 2, {problem.space.nx})")
+    if options.reference not in REFERENCES:
+        raise InputError("reference", options.reference, f"must be one of {REFERENCES}")
     space = problem.space
     tracker = make_tracker(space, options)
-    sm = smooth(problem, states, options, rng, tracker)
     keepouts = problem.checker.keepouts
     ropts = options.retiming
     if ropts.channels is None:
         from dataclasses import replace
 
         ropts = replace(ropts, channels=configuration_channels(space.system))
-    rt = retime_path(tracker, space.embed(sm.path), ropts, keepouts=keepouts)
+    t0 = time.perf_counter()
+    if options.reference == "trajectory" and trajectory is not None:
+        sm = smooth(problem, states, replace_options(options, smoother="none"), rng, tracker)
+        rt = track_reference(tracker, trajectory, ropts, keepouts=keepouts)
+    else:
+        sm = smooth(problem, states, options, rng, tracker)
+        rt = retime_path(tracker, space.embed(sm.path), ropts, keepouts=keepouts)
+    seconds = time.perf_counter() - t0
     traj = rt.trajectory
     traj.meta.update({"planned_states": space.planned.tolist(), "smoother": sm.method})
     layout = getattr(space.system, "layout", None)
@@ -152,5 +184,9 @@ def postprocess(problem, states, *, rng: np.random.Generator,
 
     planned_traj = Trajectory(traj.t, space.project(traj.x), traj.u[:, space.inputs])
     costs = trajectory_cost(planned_traj, space.project(rt.waypoints[-1]), space.Q, space.R)
+    if not rt.reached:   # an unfinished closed loop has no comparable cost (clear failure, not a number)
+        costs.update(lqr_cost=float("inf"), control_effort=float("inf"))
+    costs.update(retiming_status=rt.status, retiming_steps=rt.steps, postprocess_seconds=seconds,
+                 reference=options.reference if trajectory is not None else "path")
     return ProcessedPath(sm, rt, costs, dense_clearance(states[:, :3], keepouts).min_clearance,
                          dense_clearance(sm.path[:, :3], keepouts).min_clearance)

@@ -80,7 +80,10 @@ class SetpointTracker:
 
     ``Q``, ``R`` default to identity; ``limits`` (an ActuatorLimits or None) clips the input;
     ``ubar(x_ref)`` is the equilibrium input at a set-point (zero by default: free flyers and double
-    integrators hover with u = 0). Gains are cached per set-point.
+    integrators hover with u = 0). Gains are cached per set-point; with ``gain_channels`` and
+    ``gain_resolution`` the cache key is only those channels rounded to the resolution (e.g. the
+    robot's attitude and joints: a free flyer's linearisation at hover does not depend on its
+    position), so a densely sampled path costs a bounded number of linearisations.
     """
 
     system: object
@@ -90,6 +93,8 @@ class SetpointTracker:
     limits: object | None = None
     ubar: Callable[[Array], Array] | None = None
     method: str = "series"
+    gain_channels: Sequence[int] | None = None
+    gain_resolution: float | None = None
     _gains: dict = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self):
@@ -109,8 +114,14 @@ class SetpointTracker:
     def equilibrium_input(self, x_ref: Array) -> Array:
         return np.zeros(self.nu) if self.ubar is None else np.asarray(self.ubar(x_ref), float)
 
+    def gain_key(self, x_ref: Array) -> bytes:
+        x = np.asarray(x_ref, float)
+        if self.gain_channels is None or self.gain_resolution is None:
+            return np.round(x, 9).tobytes()
+        return np.round(x[list(self.gain_channels)] / self.gain_resolution).astype(np.int64).tobytes()
+
     def gain(self, x_ref: Array) -> Array:
-        key = np.round(np.asarray(x_ref, float), 9).tobytes()
+        key = self.gain_key(x_ref)
         K = self._gains.get(key)
         if K is None:
             A, B = self.model.jacobians(x_ref, self.equilibrium_input(x_ref))
@@ -178,10 +189,14 @@ class PlannedStateMap:
 class RetimingOptions:
     """``advance_tol`` on the configuration ``channels``: with ``spacing`` below it the set-point runs
     ahead of the state by about ``advance_tol`` (a look-ahead that bounds corner cutting); ``final_tol`` on every state at the goal;
-    ``spacing``: waypoints are densified so consecutive set-points differ by <= spacing on the
-    channels (None: as given); ``schedule``: seconds per waypoint instead of the tolerance rule;
-    ``hold``: seconds simulated after reaching the goal; ``retries``: halvings of spacing and
-    advance_tol after a keep-out violation."""
+    ``simplify_tol``: the path is first reduced to the vertices that deviate more than this from
+    the straight line through their neighbours (over ``channels``; 0 keeps every vertex), so the
+    set-points do not depend on how densely the path was sampled; ``spacing``: then densified
+    so consecutive set-points differ by <= spacing on the channels (None: as given); ``schedule``:
+    seconds per waypoint instead of the tolerance rule; ``hold``: seconds simulated after reaching
+    the goal; ``max_time`` / ``max_steps``: the simulated-time / step budget of one attempt (the
+    smaller wins; exhausted -> ``status="step_budget"``, ``reached=False``); ``retries``: halvings of
+    spacing, advance_tol and simplify_tol after a keep-out violation."""
 
     advance_tol: float = 0.2
     final_tol: float = 1e-3
@@ -194,6 +209,12 @@ class RetimingOptions:
     settle_atol: float = 0.01
     retries: int = 3
     clearance_margin: float = 0.0
+    simplify_tol: float = 0.01
+    max_steps: int | None = None
+
+    def step_budget(self, h: float) -> int:
+        n = int(np.ceil(self.max_time / h))
+        return n if self.max_steps is None else min(n, int(self.max_steps))
 
 
 @dataclass
@@ -205,16 +226,64 @@ class RetimingResult:
     waypoints: Array          # the set-points used (after densification), hover form
     waypoint_times: Array     # when each set-point became active
     attempts: int = 1
+    status: str = "reached"   # reached | step_budget (the goal was not reached within the budget)
+    steps: int = 0            # simulated steps of the returned attempt
 
 
-def hover_setpoint(x: Array, channels: Sequence[int] | None) -> Array:
-    """The waypoint as a set-point: the non-configuration channels (the rates) zeroed."""
+def hover_setpoint(x: Array, channels: Sequence[int] | None, hold: Array | None = None) -> Array:
+    """The waypoint ``x`` as a hover set-point over the listed ``channels`` (None: ``x`` as is).
+
+    The velocity half of the state (indices >= nx // 2: rates of the mechanical layout
+    [coordinates, rates]) is zeroed unless listed; unlisted *coordinates* keep their value: ``hold``'s
+    (the current / start state) when given, else ``x``'s own. (Earlier every unlisted channel was
+    zeroed, which silently sent e.g. the arm joints to 0 when only the base channels were listed.)"""
     r = np.array(x, dtype=float)
-    if channels is not None:
-        keep = np.zeros(r.size, bool)
-        keep[list(channels)] = True
-        r[~keep] = 0.0
+    if channels is None:
+        return r
+    listed = np.zeros(r.size, bool)
+    listed[list(channels)] = True
+    rates = np.arange(r.size) >= r.size // 2
+    r[rates & ~listed] = 0.0
+    if hold is not None:
+        held = ~rates & ~listed
+        r[held] = np.asarray(hold, float)[held]
     return r
+
+
+def simplify_polyline(path: Array, tol: float, channels: Sequence[int] | None = None) -> Array:
+    """Ramer-Douglas-Peucker: the vertices of ``path`` needed so that every dropped vertex lies within
+    ``tol`` (Euclidean over ``channels``) of the kept polyline. End points are always kept."""
+    P = np.asarray(path, float)
+    if tol <= 0 or len(P) < 3:
+        return P.copy()
+    sub = P if channels is None else P[:, np.asarray(channels, int)]
+    keep = np.zeros(len(P), bool)
+    keep[[0, -1]] = True
+    stack = [(0, len(P) - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        d = sub[b] - sub[a]
+        rel = sub[a + 1:b] - sub[a]
+        L2 = float(d @ d)
+        s = np.clip(rel @ d / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(rel))
+        dist = np.linalg.norm(rel - s[:, None] * d, axis=1)
+        k = int(np.argmax(dist))
+        if dist[k] > tol:
+            m = a + 1 + k
+            keep[m] = True
+            stack.extend([(a, m), (m, b)])
+    return P[keep]
+
+
+def retiming_waypoints(path: Array, options: RetimingOptions, hold: Array | None = None) -> Array:
+    """The set-points re-timing tracks: hover form (:func:`hover_setpoint`), reduced to the vertices
+    that matter (``simplify_tol``), densified at ``spacing``. Independent of the sampling density of
+    ``path`` along its straight pieces (docs/smoothing.md)."""
+    W = np.array([hover_setpoint(w, options.channels, hold) for w in np.asarray(path, float)])
+    W = simplify_polyline(W, options.simplify_tol, options.channels)
+    return densify(W, options.spacing, options.channels)
 
 
 def densify(waypoints: Array, spacing: float | None, channels: Sequence[int] | None = None) -> Array:
@@ -241,7 +310,7 @@ def track_waypoints(tracker: SetpointTracker, waypoints: Array, options: Retimin
     i = min(1, len(waypoints) - 1)
     xs, us, active = [x], [], [0.0] * (i + 1)   # waypoint 0 is the start; waypoint 1 is active at t = 0
     t_switch = 0.0
-    max_steps = int(np.ceil(options.max_time / h))
+    max_steps = options.step_budget(h)
     hold_steps = int(np.ceil(options.hold / h))
     reached_at = None
     for k in range(max_steps):
@@ -280,27 +349,83 @@ def retime_path(tracker: SetpointTracker, path: Array, options: RetimingOptions 
 
     With ``keepouts`` (an EllipsoidSet-like object) the closed loop is checked densely and re-run
     with denser waypoints / tighter tolerance while its clearance is below ``clearance_margin``.
+    A goal not reached within the step budget gives ``status="step_budget"`` (``reached=False``).
     """
     path = as_array(path, "path", (None, tracker.nx))
     if len(path) < 1:
         raise InputError("path", path.shape, "needs at least one waypoint")
+    start = path[0] if x0 is None else as_array(x0, "x0", (tracker.nx,))
     opts = options
     best = None
     for attempt in range(1, options.retries + 2):
-        wps = densify(np.array([hover_setpoint(w, opts.channels) for w in path]), opts.spacing, opts.channels)
-        traj, times, reached = track_waypoints(tracker, wps, opts, x0=path[0] if x0 is None else x0)
+        wps = retiming_waypoints(path, opts, hold=start)
+        traj, times, reached = track_waypoints(tracker, wps, opts, x0=start)
         clearance = dense_clearance(traj.x[:, position], keepouts, traj.t).min_clearance if keepouts is not None else float("inf")
         ts = settling_time(traj.t, traj.x, wps[-1], fraction=opts.settle_fraction, atol=opts.settle_atol,
                            channels=opts.channels)
-        best = RetimingResult(traj, ts, reached, clearance, wps, times, attempt)
+        best = RetimingResult(traj, ts, reached, clearance, wps, times, attempt,
+                              "reached" if reached else "step_budget", len(traj) - 1)
         if clearance >= opts.clearance_margin or keepouts is None:
             break
         spacing = opts.spacing if opts.spacing is not None else _max_step(path, opts.channels)
-        opts = _replace(opts, spacing=spacing / 2, advance_tol=opts.advance_tol / 2)
+        opts = _replace(opts, spacing=spacing / 2, advance_tol=opts.advance_tol / 2,
+                        simplify_tol=opts.simplify_tol / 2)
     best.trajectory.meta.update({"settling_time": best.settling_time, "reached": best.reached,
                                  "min_clearance": best.min_clearance, "advance_tol": opts.advance_tol,
-                                 "spacing": opts.spacing, "attempts": best.attempts})
+                                 "spacing": opts.spacing, "attempts": best.attempts, "status": best.status})
     return best
+
+
+def track_reference(tracker: SetpointTracker, reference: Trajectory, options: RetimingOptions = RetimingOptions(),
+                    *, keepouts=None, position: slice | Sequence[int] = slice(0, 3), x0: Array | None = None,
+                    feedforward: bool = True) -> RetimingResult:
+    """Re-time by following a time-parameterised ``reference`` (e.g. LQR-RRT*'s
+    ``solution_trajectory()``: dynamically consistent edges, so its timing need not be re-discovered):
+    u_k = clip(u_ref(t_k) + K (x_k - x_ref(t_k))) on the nonlinear model at the tracker's step, K of
+    the reference point (cached by the tracker's gain key); after the reference ends its last state
+    (hover form over ``options.channels``) is regulated until ``final_tol`` plus ``hold``, within the
+    step budget. Same result type as :func:`retime_path`; ``waypoints`` are the reference samples."""
+    ref_x = as_array(reference.x, "reference.x", (None, tracker.nx))
+    T = float(reference.t[-1] - reference.t[0])
+    h = tracker.h
+    n_ref = int(np.floor(T / h + 1e-9)) + 1
+    t_ref = reference.t[0] + h * np.arange(n_ref)
+    R = np.array([reference.state_at(t) for t in t_ref])
+    Uff = np.array([reference.input_at(t) for t in t_ref]) if feedforward and reference.u.shape[1] == tracker.nu \
+        else np.zeros((n_ref, tracker.nu))
+    goal = hover_setpoint(ref_x[-1], options.channels)
+    x = np.array(ref_x[0] if x0 is None else x0, float)
+    xs, us = [x], []
+    budget = options.step_budget(h)
+    hold_steps = int(np.ceil(options.hold / h))
+    reached_at = None
+    for k in range(budget):
+        following = k < n_ref - 1
+        if not following and reached_at is None and np.max(np.abs(x - goal)) <= options.final_tol:
+            reached_at = k
+        if reached_at is not None and k - reached_at >= hold_steps:
+            break
+        r, uff = (R[k], Uff[k]) if following else (goal, tracker.equilibrium_input(goal))
+        K = tracker.gain(r)
+        u = uff + K @ (x - r)
+        u = tracker.limits.clip(u) if tracker.limits is not None else u
+        if not np.all(np.isfinite(u)):
+            raise PlanningError(f"re-timing: the LQR input became non-finite at t = {k * h:.3f} s")
+        x = tracker.model.step(x, u)
+        us.append(u)
+        xs.append(x)
+    us.append(np.zeros(tracker.nu))
+    X, U = np.array(xs), np.array(us)
+    traj = Trajectory(np.arange(len(X)) * h, X, U, {"kind": "retimed", "h": h, "reference": "trajectory"})
+    reached = reached_at is not None
+    clearance = dense_clearance(X[:, position], keepouts, traj.t).min_clearance if keepouts is not None else float("inf")
+    ts = settling_time(traj.t, X, goal, fraction=options.settle_fraction, atol=options.settle_atol,
+                       channels=options.channels)
+    times = np.minimum(t_ref - t_ref[0], traj.t[-1])
+    traj.meta.update({"settling_time": ts, "reached": reached, "min_clearance": clearance, "attempts": 1,
+                      "status": "reached" if reached else "step_budget"})
+    return RetimingResult(traj, ts, reached, clearance, R, times, 1, "reached" if reached else "step_budget",
+                          len(X) - 1)
 
 
 def _max_step(path: Array, channels) -> float:
