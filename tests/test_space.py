@@ -218,3 +218,24 @@ def test_replace_shares_the_ompl_space():
     other = sp.replace(dt=0.05, steer_steps=7)
     assert other.dt == 0.05 and other.steer_steps == 7 and sp.dt == 0.1
     assert other.ompl_space() is sp.ompl_space()
+
+
+def test_diverging_steer_is_rejected_without_overflow_warnings():
+    """A destabilising gain (-K) blows the closed loop up; the rollout is stopped explicitly before
+    any step overflows (no RuntimeWarning), the healthy row of the same batch is unaffected."""
+    import warnings
+    sp = di_space(steer_steps=400, steer_model="nonlinear", u_limits=None)
+    T = np.array([[2.0, 2.0, 0, 0], [1.0, 0.5, 0, 0]])
+    X0 = np.zeros((2, 4))
+    loc = [sp.local(t) for t in T]
+    K = np.array([-20 * loc[0].K, loc[1].K])
+    S = np.array([l.S for l in loc])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        out = sp.steer_batch(X0, T, K, S)
+    assert not out.reached[0] and out.steps[0] < 400
+    assert np.all(np.isfinite(out.states)) and np.all(np.abs(out.states[0]) <= sp.divergence_limit * 1.1 + 1e3)
+    assert sp.diverging(out.states[0, out.steps[0]][None])[0]
+    ref = sp.steer_batch(X0[1:], T[1:], K[1:], S[1:])
+    np.testing.assert_allclose(out.states[1], ref.states[0])
+    assert out.reached[1]

@@ -519,8 +519,11 @@ class LQRRRTstar(ob.Planner):
         steps = [len(self.edges[j][1]) for j in chain[1:]]
         flown, _ = self.space.track_nonlinear(self.X[chain[0]], self.edge_target[chain[1:]], steps)
         planned, _ = self.dense_path(i)
+        if len(flown) < len(planned):   # the flight diverged: rejected explicitly (no overflow on the way)
+            return {"collision_free": False, "diverged": True, "max_deviation": float("inf"),
+                    "end_error": float("inf"), "states": flown}
         err = np.linalg.norm(flown - planned, axis=1)
-        return {"collision_free": bool(self.checker.trajectories_free(flown[None])[0]),
+        return {"collision_free": bool(self.checker.trajectories_free(flown[None])[0]), "diverged": False,
                 "max_deviation": float(err.max()), "end_error": float(err[-1]), "states": flown}
 
     def _path(self, si, i: int):

@@ -447,9 +447,23 @@ class LQRSpace:
         reached = v0 <= tol
         steps[reached] = 0
         active = ~reached
-        with np.errstate(all="ignore"):  # a diverging closed loop is detected below, not warned about
-            self._roll(X, T, K, S, N, states, controls, steps, cost, reached, active, tol)
+        self._roll(X, T, K, S, N, states, controls, steps, cost, reached, active, tol)
         return SteerBatch(states, controls, steps, cost, reached)
+
+    @property
+    def divergence_limit(self) -> float:
+        """A rollout whose state leaves |x_i| <= this (or whose pitch nears the Euler singularity)
+        has diverged: it is stopped *before* the next step, so no step overflows."""
+        return 1e3 * max(1.0, float(np.max(np.abs(np.r_[self.low, self.high]))))
+
+    def diverging(self, X: np.ndarray) -> np.ndarray:
+        """(m,) rows of X that are non-finite, beyond :attr:`divergence_limit`, or (robots) within
+        0.1 rad of pitch = +-pi/2 where the ZYX Euler rates blow up."""
+        X = np.atleast_2d(X)
+        bad = ~(np.abs(X).max(axis=1) <= self.divergence_limit)    # NaN-safe
+        if self.attitude_indices.size == 3:
+            bad |= ~(np.abs(X[:, self.attitude_indices[1]]) <= 0.5 * np.pi - 0.1)
+        return bad
 
     def _roll(self, X, T, K, S, N, states, controls, steps, cost, reached, active, tol) -> None:
         for k in range(N):
@@ -460,13 +474,14 @@ class LQRSpace:
             U = np.clip(np.einsum("mij,mj->mi", K, dx), self.u_low, self.u_high)
             U[~active] = 0.0
             stage = 0.5 * (np.einsum("mi,ij,mj->m", dx, self.Q, dx) + np.einsum("mi,ij,mj->m", U, self.R, U))
-            cost += np.where(active, stage, 0.0)
-            X_next = self.rk4_batch(X, U)
-            diverged = active & ~np.isfinite(X_next).all(axis=1)
-            if diverged.any():  # the closed loop blew up (e.g. near the Euler singularity): stop there
+            diverged = active & self.diverging(X)
+            if diverged.any():  # the closed loop is blowing up (e.g. near the Euler singularity): stop there
                 steps[diverged] = k
                 active &= ~diverged
                 U[diverged] = 0.0
+            cost += np.where(active, stage, 0.0)
+            # only live rows are stepped (stopped ones from their target, a harmless point)
+            X_next = self.rk4_batch(np.where(active[:, None], X, T), U)
             X = np.where(active[:, None], X_next, X)
             controls[:, k] = U
             dx = X - T
@@ -537,17 +552,19 @@ class LQRSpace:
 
     def track_nonlinear(self, x0, targets, steps) -> tuple[np.ndarray, np.ndarray]:
         """Fly a chain of edges on the nonlinear RK4 model: edge j runs u = clip(K_j (x - t_j)) for
-        steps[j] steps (K_j of target t_j). Returns (states (sum+1, d), controls (sum, nu))."""
+        steps[j] steps (K_j of target t_j). Returns (states (sum+1, d), controls (sum, nu)); a flight
+        that diverges (:meth:`diverging`) stops there, so it returns fewer states than sum + 1."""
         x = np.asarray(x0, float)[None].copy()
         xs, us = [x[0].copy()], []
-        with np.errstate(all="ignore"):
-            for t, n in zip(np.asarray(targets, float), steps):
-                K = self.local(t).K
-                for _ in range(int(n)):
-                    u = np.clip((x - t) @ K.T, self.u_low, self.u_high)
-                    x = self.rk4_batch(x, u)
-                    xs.append(x[0].copy())
-                    us.append(u[0])
+        for t, n in zip(np.asarray(targets, float), steps):
+            K = self.local(t).K
+            for _ in range(int(n)):
+                if self.diverging(x)[0]:
+                    return np.array(xs), np.array(us).reshape(-1, self.nu)
+                u = np.clip((x - t) @ K.T, self.u_low, self.u_high)
+                x = self.rk4_batch(x, u)
+                xs.append(x[0].copy())
+                us.append(u[0])
         return np.array(xs), np.array(us).reshape(-1, self.nu)
 
     def steer(self, x_from, x_to, max_steps: int | None = None) -> Steer:
