@@ -164,3 +164,19 @@ def test_lqr_shortcut_needs_a_generator(keepouts, rng):
     _, _, check, steer = di_setup(keepouts)
     with pytest.raises(InputError, match="rng"):
         lqr_shortcut(with_velocity(jagged_path(rng)), steer, check, rng=3)
+
+
+def test_random_shortcut_is_free_shorter_and_reproducible(keepouts):
+    from ompl_lqr.planning.smoothing import random_shortcut
+    P = jagged_path(np.random.default_rng(5))
+    assert brute_force_free(P)
+    check = PolylineCheck.from_keepouts(keepouts)
+    a = random_shortcut(P, check, rng=np.random.default_rng(1), iterations=200)
+    b = random_shortcut(P, check, rng=np.random.default_rng(1), iterations=200)
+    np.testing.assert_array_equal(a.path, b.path)              # same seed, same path (OMPL's is not)
+    assert a.valid and brute_force_free(a.path)
+    assert a.length_after < 0.9 * a.length_before
+    np.testing.assert_array_equal(a.path[0], P[0])
+    np.testing.assert_array_equal(a.path[-1], P[-1])
+    with pytest.raises(InputError, match="rng"):
+        random_shortcut(P, check, rng=3)

@@ -262,7 +262,7 @@ def summarise(records: list[RunRecord], db_first: dict) -> dict:
 
 
 def run_benchmark(scenes: list[str], planners: list[str], max_time: float, runs: int, out: Path, seed: int,
-                  smoother: str = "ompl") -> dict:
+                  smoother: str = "shortcut") -> dict:
     """The whole benchmark (module doc); returns {scene: summary table}; writes into ``out``."""
     from ..commands.plan import load_scene
     from ..planning.problem import PlanningProblem

@@ -20,7 +20,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--time", type=float, default=10.0, help="time per run [s] (default 10)")
     parser.add_argument("--runs", type=int, default=20, help="runs per planner (default 20)")
     parser.add_argument("--out", default="runs/bench", help="output directory (default runs/bench)")
-    parser.add_argument("--smoother", default="ompl", choices=("ompl", "lqr", "none"),
+    parser.add_argument("--smoother", default="shortcut", choices=("shortcut", "ompl", "lqr", "none"),
                         help="post-processing smoother applied to every planner's path")
 
 

@@ -25,8 +25,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--planner", default="lqr_rrtstar", help="planner configuration name (planners/*.yaml)")
     parser.add_argument("--time", type=float, default=5.0, help="planning time [s] (default 5)")
     parser.add_argument("--out", default=None, help="output directory (default runs/plan_<scene>_<planner>)")
-    parser.add_argument("--smoother", default="ompl", choices=("ompl", "lqr", "none"),
-                        help="ompl: PathSimplifier.simplifyMax (straight shortcuts); lqr: LQR-steer shortcuts")
+    parser.add_argument("--smoother", default="shortcut", choices=("shortcut", "ompl", "lqr", "none"),
+                        help="shortcut: seeded straight-line shortcuts (reproducible, default); ompl: PathSimplifier.simplifyMax; lqr: LQR-steer shortcuts")
 
 
 def load_scene(spec: str):
@@ -56,7 +56,7 @@ def path_trajectory(problem, result):
                        "planned_states": space.planned.tolist()})
 
 
-def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: int, smoother: str = "ompl") -> dict:
+def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: int, smoother: str = "shortcut") -> dict:
     """The whole pipeline (module doc); returns the summary."""
     from ..planning.postprocess import PostprocessOptions, postprocess
     from ..planning.problem import PlanningProblem

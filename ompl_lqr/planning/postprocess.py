@@ -27,9 +27,9 @@ from .objective import path_cost
 from .retiming import (RetimingOptions, RetimingResult, SetpointTracker, dense_clearance, retime_path,
                        track_reference, trajectory_cost)
 from .smoothing import (PolylineCheck, SmoothingResult, interpolate_polyline, lqr_shortcut, ompl_shortcut,
-                        path_length, segments_min_value, tracker_steer)
+                        path_length, random_shortcut, segments_min_value, tracker_steer)
 
-SMOOTHERS = ("ompl", "lqr", "none")
+SMOOTHERS = ("shortcut", "ompl", "lqr", "none")
 REFERENCES = ("path", "trajectory")
 
 
@@ -41,7 +41,10 @@ def replace_options(options, **changes):
 
 @dataclass(frozen=True)
 class PostprocessOptions:
-    smoother: str = "ompl"            # ompl (PathSimplifier.simplifyMax), lqr (LQR-steer shortcuts), none
+    smoother: str = "shortcut"        # shortcut (seeded straight-line shortcuts: reproducible), ompl
+    #                                   (PathSimplifier.simplifyMax), lqr (LQR-steer shortcuts), none
+    shortcut_iterations: int = 300
+    shortcut_margin: float = 0.05     # m: extra clearance of every new shortcut segment (smoother "shortcut")
     ompl_method: str = "max"
     lqr_iterations: int = 60
     lqr_seconds: float = 10.0
@@ -50,7 +53,8 @@ class PostprocessOptions:
     q_rate: float = 1.0
     r_input: float = 1.0
     retiming: RetimingOptions = field(default_factory=lambda: RetimingOptions(
-        advance_tol=0.2, spacing=0.05, simplify_tol=0.01, max_time=120.0, max_steps=1500))
+        advance_tol=0.2, spacing=0.05, simplify_tol=0.01, max_time=120.0, max_steps=1500, retries=6,
+        retry_factor=0.8))
     cost_spacing: float = 0.05
     gain_resolution: float = 0.02     # rad: the tracker's gain cache key (attitude + joints) resolution
     reference: str = "path"           # path: re-time the smoothed path's vertices; trajectory: follow the
@@ -74,12 +78,15 @@ class ProcessedPath:
                 "smoothed_min_clearance": self.smoothed_clearance, **self.costs}
 
 
-def problem_check(problem) -> PolylineCheck:
+def problem_check(problem, margin: float = 0.0) -> PolylineCheck:
     """The planner's validity (PositionChecker: workspace box + keep-outs) at its motion resolution,
-    plus the exact straight-segment test against the inflated ellipsoids."""
+    plus the exact straight-segment test against the inflated ellipsoids (grown by a further
+    ``margin`` [m]: new shortcut segments keep that much room for the tracker's corner cutting)."""
     checker = problem.checker
     pos = checker.position_indices
     ellipsoids = getattr(checker.keepouts, "ellipsoids", checker.keepouts)
+    if margin > 0 and ellipsoids is not None and len(ellipsoids):
+        ellipsoids = ellipsoids.inflated(float(margin))
 
     def segments(P):
         if ellipsoids is None or not len(ellipsoids) or pos.size != 3:
@@ -125,7 +132,10 @@ def smooth(problem, states: np.ndarray, options: PostprocessOptions, rng: np.ran
     space = problem.space
     check = problem_check(problem)
     conf = [i for i in range(6) if i < space.nx]          # position + attitude of the planned state
-    if options.smoother == "ompl":
+    if options.smoother == "shortcut":
+        res = random_shortcut(states, problem_check(problem, options.shortcut_margin), rng=rng,
+                              iterations=options.shortcut_iterations, channels=conf)
+    elif options.smoother == "ompl":
         res = ompl_shortcut(problem.si, states, goal=problem.goal_region, method=options.ompl_method,
                             check=check, channels=conf)
     elif options.smoother == "lqr":

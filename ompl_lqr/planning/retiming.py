@@ -195,8 +195,8 @@ class RetimingOptions:
     so consecutive set-points differ by <= spacing on the channels (None: as given); ``schedule``:
     seconds per waypoint instead of the tolerance rule; ``hold``: seconds simulated after reaching
     the goal; ``max_time`` / ``max_steps``: the simulated-time / step budget of one attempt (the
-    smaller wins; exhausted -> ``status="step_budget"``, ``reached=False``); ``retries``: halvings of
-    spacing, advance_tol and simplify_tol after a keep-out violation."""
+    smaller wins; exhausted -> ``status="step_budget"``, ``reached=False``); ``retries``: how often
+    spacing, advance_tol and simplify_tol are multiplied by ``retry_factor`` after a keep-out violation."""
 
     advance_tol: float = 0.2
     final_tol: float = 1e-3
@@ -211,6 +211,7 @@ class RetimingOptions:
     clearance_margin: float = 0.0
     simplify_tol: float = 0.01
     max_steps: int | None = None
+    retry_factor: float = 0.5
 
     def step_budget(self, h: float) -> int:
         n = int(np.ceil(self.max_time / h))
@@ -368,8 +369,8 @@ def retime_path(tracker: SetpointTracker, path: Array, options: RetimingOptions 
         if clearance >= opts.clearance_margin or keepouts is None:
             break
         spacing = opts.spacing if opts.spacing is not None else _max_step(path, opts.channels)
-        opts = _replace(opts, spacing=spacing / 2, advance_tol=opts.advance_tol / 2,
-                        simplify_tol=opts.simplify_tol / 2)
+        f = opts.retry_factor
+        opts = _replace(opts, spacing=spacing * f, advance_tol=opts.advance_tol * f, simplify_tol=opts.simplify_tol * f)
     best.trajectory.meta.update({"settling_time": best.settling_time, "reached": best.reached,
                                  "min_clearance": best.min_clearance, "advance_tol": opts.advance_tol,
                                  "spacing": opts.spacing, "attempts": best.attempts, "status": best.status})

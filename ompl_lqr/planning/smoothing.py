@@ -235,6 +235,59 @@ def _guarded_step(ps, p, method: str) -> None:
         ps.ropeShortcutPath(p)
 
 
+# ---------------------------------------------------------------------------- seeded straight-line shortcuts
+def _point_at(P: Array, cum: Array, s: float) -> tuple[int, Array]:
+    """(segment index i, the point at arc length s on segment P[i] -> P[i+1])."""
+    i = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(P) - 2))
+    L = cum[i + 1] - cum[i]
+    w = (s - cum[i]) / L if L > 0 else 0.0
+    return i, P[i] + w * (P[i + 1] - P[i])
+
+
+def random_shortcut(path: Array, check: PolylineCheck, *, rng: np.random.Generator, iterations: int = 300,
+                    channels: Sequence[int] | None = None, cost: Callable[[Array], float] | None = None,
+                    max_seconds: float | None = None) -> SmoothingResult:
+    """Geraerts & Overmars' partial shortcuts with a numpy ``rng`` (reproducible, unlike OMPL's
+    PathSimplifier, whose RNG state depends on everything the process did before): two random
+    points along the path (by arc length over ``channels``), joined by a straight segment when that
+    segment passes ``check`` and the path gets cheaper; then a greedy pass drops every vertex whose
+    neighbours can be joined. Only the new segment is checked (the rest of the path is unchanged)."""
+    path = as_array(path, "path", (None, None))
+    if not isinstance(rng, np.random.Generator):
+        raise InputError("rng", rng, "pass a numpy Generator (np.random.default_rng(seed))")
+    cost_of = _cost_fn(cost, channels)
+    idx = slice(None) if channels is None else np.asarray(channels, int)
+    t0 = time.perf_counter()
+    P = path.copy()
+    attempts = accepted = 0
+    for _ in range(int(iterations)):
+        if len(P) < 3 or (max_seconds is not None and time.perf_counter() - t0 > max_seconds):
+            break
+        cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P[:, idx], axis=0), axis=1))]
+        if cum[-1] <= 0:
+            break
+        s1, s2 = np.sort(rng.uniform(0.0, cum[-1], 2))
+        i1, a = _point_at(P, cum, s1)
+        i2, b = _point_at(P, cum, s2)
+        if i1 == i2:
+            continue                       # one straight segment already
+        attempts += 1
+        old = np.vstack([a, P[i1 + 1:i2 + 1], b])
+        if cost_of(np.vstack([a, b])) >= cost_of(old) - 1e-12 or not check(np.vstack([a, b])):
+            continue
+        P = np.vstack([P[:i1 + 1], a, b, P[i2 + 1:]])
+        accepted += 1
+    k = 1
+    while k < len(P) - 1:                  # greedy vertex reduction (deterministic)
+        if check(P[[k - 1, k + 1]]) and cost_of(P[[k - 1, k + 1]]) <= cost_of(P[k - 1:k + 2]) + 1e-12:
+            P = np.delete(P, k, axis=0)
+        else:
+            k += 1
+    return SmoothingResult(P, "shortcut", path_length(path, channels), path_length(P, channels),
+                           cost_of(path), cost_of(P), attempts, accepted, time.perf_counter() - t0,
+                           bool(check(P)))
+
+
 # ---------------------------------------------------------------------------- LQR shortcutting
 Steer = Callable[[Array, Array], "tuple[Array, bool]"]
 
