@@ -13,6 +13,8 @@ params:
   sample_rates: false     # false: sampled targets at rest (equilibria the LQR steer can reach)
   connect_goal: true      # try a direct steer to the goal from every new node
   verify_nonlinear: true  # fly every reported solution on the nonlinear model; drop colliding ones
+  interpolated_attitude: 0.5  # with a turn > attitude_band: this share of samples near the start->goal attitude interpolated at their progress
+  max_attitude_step: 0.4  # rad: an extension turns at most this much (linear edge model; fewer rejected flights)
 space:                    # LQRSpace settings this configuration plans with
   dt: 0.2                 # s, RK4 step and LQR discretisation
   steer_steps: 15         # step budget of one extension

@@ -45,6 +45,7 @@ class LQRRRTstar(ob.Planner):
                  gamma: float | None = None, k_nearest: int | None = None, max_near: int = 30,
                  max_candidates: int = 10, seed: int = 0, stop_on_first: bool = False,
                  attitude_band: float | None = 0.3, sample_rates: bool = False, connect_goal: bool = True, verify_nonlinear: bool = True,
+                 interpolated_attitude: float = 0.5, max_attitude_step: float | None = None,
                  name: str = "LQRRRTstar"):
         super().__init__(si, name)
         self.space, self.checker = space, checker
@@ -61,6 +62,12 @@ class LQRRRTstar(ob.Planner):
         self.sample_rates = bool(sample_rates)
         self.connect_goal = bool(connect_goal)
         self.verify_nonlinear = bool(verify_nonlinear)
+        if not 0.0 <= float(interpolated_attitude) <= 1.0:
+            raise InputError("interpolated_attitude", interpolated_attitude, "must be a probability in [0, 1]")
+        self.interpolated_attitude = float(interpolated_attitude)
+        if max_attitude_step is not None and not (np.isfinite(max_attitude_step) and max_attitude_step > 0):
+            raise InputError("max_attitude_step", max_attitude_step, "must be a positive angle in rad (or None)")
+        self.max_attitude_step = None if max_attitude_step is None else float(max_attitude_step)
         self.goal_steps_factor = 3
         self._reset()
 
@@ -132,7 +139,8 @@ class LQRRRTstar(ob.Planner):
                 "stop_on_first": self.stop_on_first, "dt": sp.dt, "steer_steps": sp.steer_steps,
                 "reach_tolerance": sp.reach_tolerance, "Q": np.diag(sp.Q).tolist(), "R": np.diag(sp.R).tolist(),
                 "attitude_band": self.attitude_band, "sample_rates": self.sample_rates, "connect_goal": self.connect_goal,
-                "verify_nonlinear": self.verify_nonlinear, "metric": sp.metric, "steer_model": sp.steer_model,
+                "verify_nonlinear": self.verify_nonlinear, "interpolated_attitude": self.interpolated_attitude,
+                "max_attitude_step": self.max_attitude_step, "metric": sp.metric, "steer_model": sp.steer_model,
                 "attitude_bin": sp.attitude_bin, "connect_steps": sp.connect_budget}
 
     def progress(self) -> dict:
@@ -173,6 +181,7 @@ class LQRRRTstar(ob.Planner):
         self.first_solution_time = None
         self._keep_states: list = []   # OMPL states referenced by reported paths / planner data
         self._goal_x = None
+        self._turn = None              # (p_start, p_goal, att_start, att_goal) when the attitudes differ
         self.rng = np.random.default_rng(self._seed)
 
     def clear(self) -> None:
@@ -216,9 +225,35 @@ class LQRRRTstar(ob.Planner):
         if self._goal_x is not None and self.rng.random() < self.goal_bias:
             return self._goal_x.copy()
         x = self.rng.uniform(*self._box)
+        if self._turn is not None and self.rng.random() < self.interpolated_attitude:
+            x[self.space.attitude_indices] = self._interpolated_attitude(x)
         if not self.sample_rates:  # rest targets: equilibria, so an LQR steer can reach them
             x[self.space.rate_indices] = 0.0
         return x
+
+    def _interpolated_attitude(self, x) -> np.ndarray:
+        """The start->goal attitude interpolated at the sample position's progress along the
+        start->goal segment, +- ``attitude_band`` (a turn is then spread along the leg, so nodes
+        near the goal are near its attitude and the torque-limited connections can reach it)."""
+        p0, p1, a0, a1 = self._turn
+        pos = self.checker.position_indices
+        d = p1 - p0
+        lam = float(np.clip((x[pos] - p0) @ d / max(float(d @ d), 1e-12), 0.0, 1.0))
+        band = self.attitude_band
+        att = a0 + lam * (a1 - a0) + self.rng.uniform(-band, band, a0.size)
+        idx = self.space.attitude_indices
+        return np.clip(att, self.space.low[idx], self.space.high[idx])
+
+    def _setup_turn(self) -> None:
+        """Interpolated-attitude sampling is used when the start and goal attitudes differ by more
+        than the band (otherwise the plain band already covers the way)."""
+        self._turn = None
+        idx, pos = self.space.attitude_indices, self.checker.position_indices
+        if self._goal_x is None or self.attitude_band is None or idx.size == 0 or self.interpolated_attitude == 0:
+            return
+        a0, a1 = self.X[0][idx], self._goal_x[idx]
+        if np.max(np.abs(a1 - a0)) > self.attitude_band:
+            self._turn = (self.X[0][pos].copy(), self._goal_x[pos].copy(), a0.copy(), a1.copy())
 
     def nearest(self, x_rand, local) -> int:
         """argmin over all nodes of the LQR cost-to-go to x_rand (one vectorised evaluation)."""
@@ -233,6 +268,11 @@ class LQRRRTstar(ob.Planner):
         cost, target) or None when not even one step is free."""
         sp, x0 = self.space, self.X[i_near]
         target = x_rand
+        if self.max_attitude_step is not None and sp.attitude_indices.size:
+            turn = float(np.max(np.abs(target[sp.attitude_indices] - x0[sp.attitude_indices])))
+            if turn > self.max_attitude_step:   # the linear edge model holds for small turns only
+                target = x0 + (self.max_attitude_step / turn) * (target - x0)
+                local = sp.local(target)
         if sp.steer_model == "linear":
             for _ in range(2):  # the pulled-in target may fall in another attitude cell: recheck once
                 out = sp.steer_many(x0[None], target[None], local, max_steps)
@@ -559,6 +599,7 @@ class LQRRRTstar(ob.Planner):
             self._goal_setup(pdef.getGoal(), si)
         anchors = [self.X[0]] + ([self._goal_x] if self._goal_x is not None else [])
         self._box = self.space.sampling_box(anchors, self.attitude_band)
+        self._setup_turn()
         reported = self.best_cost
         while not ptc():
             self.iterate()
