@@ -19,15 +19,28 @@ from ompl_lqr.trajectory import Trajectory
 
 # ---------------------------------------------------------------------------- stand-ins
 def straight_plan(robot, scene, settings, *, seed, joints=None, x0=None):
-    """A straight, timed move from start to goal (what a planner + re-timer would hand over)."""
+    """A timed move from start to goal (what a planner + re-timer would hand over): straight lines
+    via points 0.35 m back (-y) from the start and from the goal, so the arm and the held part clear
+    the printer and the parts placed before (far rows first)."""
     lay = robot.layout
     start, goal = scene.start.state(lay), scene.goal.state(lay)
     if joints is not None:
         start[lay.joints] = goal[lay.joints] = joints
-    ref = manipulation_reference(robot, start, goal, 4.0, 0.1)
+    back = np.zeros(robot.nx)
+    back[lay.position] = (0.0, -0.35, 0.0)
+    corners = [start, start + back, goal + back, goal]
+    pieces = [manipulation_reference(robot, a, b, 2.0, 0.1) for a, b in zip(corners[:-1], corners[1:])]
+    t, x, u, ends = pieces[0].t, pieces[0].x, pieces[0].u, [0]
+    for piece in pieces[1:]:
+        ends.append(len(t) - 1)
+        t = np.concatenate([t, t[-1] + piece.t[1:]])
+        x, u = np.vstack([x, piece.x[1:]]), np.vstack([u, piece.u[1:]])
+    ref = Trajectory(t, x, u, dict(pieces[0].meta))
     base = ref.x[:, lay.base_states]
     path = Trajectory(np.arange(len(base), dtype=float), base, np.zeros((len(base), 0)), {"kind": "planned"})
-    smooth = Trajectory(np.arange(2, dtype=float), base[[0, -1]], np.zeros((2, 0)), {"kind": "smoothed"})
+    corner_states = base[ends + [len(base) - 1]]
+    smooth = Trajectory(np.arange(len(corner_states), dtype=float), corner_states, np.zeros((len(corner_states), 0)),
+                        {"kind": "smoothed"})
     return PlannedLeg(path, smooth, ref, {"planning_time_s": 0.0, "tree_size": 1, "lqr_cost": 1.0,
                                           "smoothing_gain": 0.5, "settling_time_s": 3.0},
                       waypoints=ref.x[[0, -1]], waypoint_times=np.array([0.0, ref.duration]))

@@ -35,7 +35,13 @@ def test_table_has_a_row_per_leg_and_formats_missing_values(finished):
     grasp = rows[2]
     assert grasp[2] == "grasp" and grasp[4] == "-"                  # no planning on a grasp
     assert rows[1][7] == "50.0"                                       # smoothing gain 0.5 -> 50.0 %
-    assert rows[1][14] == "yes"
+    head = rows[0]
+    assert rows[1][head.index("clear")] == "yes"
+    # clearance per body: the carried part only on the printer -> site leg
+    for row in rows[1:]:
+        assert row[head.index("base [m]")] != "-" and row[head.index("arm [m]")] != "-"
+        assert (row[head.index("carried part [m]")] != "-") == (row[2] == "to_place")
+        assert row[head.index("closest")].split("/")[0] in ("base", "arm", "part")
 
 
 def test_index_lists_every_trajectory_file(finished):

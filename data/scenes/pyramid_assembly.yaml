@@ -24,6 +24,8 @@ part:
 
 robot_radius: 0.25         # the base is a ball of this radius for the planners (Astrobee flight software)
 safety_factor: 1.2         # the paper's P_obs safety factor: part semi-axes x 1.2, then grown by the ball
+planning_margin: 0.05      # legs are planned with a 0.30 m ball, and the carried part kept 0.05 m clear of
+                           # placed parts (ompl_lqr/mission/margins.py); the checks use the 0.25 m ball
 
 structure:                 # the scene module's pyramid helper: 6 + 3 + 1 parts, bottom layer first
   layout: pyramid

@@ -21,6 +21,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Callable
 
@@ -32,7 +33,8 @@ from ..errors import OmplLqrError
 from ..model import RobotModel
 from ..scene import KeepOuts, Scene
 from . import legs as adapters
-from .checks import flown_clearance
+from .checks import RobotBodies, flown_clearance
+from .margins import distinct_offsets, held_part_obstacles
 from .scenario import PartTask, Scenario
 from .timeline import PartEvents, Timeline
 
@@ -102,15 +104,18 @@ class AssemblyMission:
     :mod:`ompl_lqr.mission.legs` (tests inject stand-ins with the same signatures)."""
 
     def __init__(self, scenario: Scenario, out_dir: str | Path, *, robot: RobotModel | None = None,
-                 seed: int = 1, planner: Callable = adapters.plan_leg, tracker: Callable = adapters.track_leg,
+                 seed: int = 1, planner: Callable = adapters.plan_leg, tracker: Callable | None = None,
                  progress: bool = True):
         self.scenario = scenario
         self.out_dir = Path(out_dir)
         self.robot = robot if robot is not None else RobotModel.load(scenario.robot)
         self.seed = int(seed)
         self.plan = planner
-        self.track = tracker
+        # one controller per payload, keep-outs swapped per leg (slots for every part + the printer)
+        pool = adapters.ControllerPool(max_keepouts=len(scenario.targets()) + 1)
+        self.track = tracker if tracker is not None else partial(adapters.track_leg, controllers=pool)
         self.progress = progress
+        self.bodies = RobotBodies.from_robot(self.robot)   # the arm's collision shapes, for the clearance check
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> MissionResult:
@@ -163,7 +168,7 @@ class AssemblyMission:
             if leg.kind in PLANNED_KINDS:
                 goal = task.pick_state if leg.kind == "to_printer" else task.place_state
                 joints = retract if leg.kind == "to_printer" else grasp
-                scene = self._leg_scene(leg, x, goal, keep)
+                scene = self._leg_scene(leg, x, goal, keep, held=self._held_obstacles(leg, x, goal, keep))
                 planned = self.plan(robot, scene, sc.planner, seed=self.seed * 1000 + leg.index, joints=joints, x0=x)
                 trajectories.update(planned=planned.planned, smoothed=planned.smoothed, retimed=planned.retimed)
                 leg.planning = dict(planned.stats)
@@ -187,13 +192,15 @@ class AssemblyMission:
             leg.tracking = dict(tracked.stats)
             leg.duration = flown.duration
             leg.t0 = result.timeline.add_leg(flown, leg.index, leg.kind, task.index)
-            report = flown_clearance(flown, keep, sc.checks.clearance_step, robot.layout.position)
+            report = flown_clearance(flown, keep, sc.checks.clearance_step, robot.layout.position, robot=robot,
+                                     bodies=self.bodies, carried=sc.part.semi_axes if leg.kind == "to_place" else None)
             leg.clearance = report.as_dict()
             x_end = flown.x[-1].copy()
             ee = robot.end_effector_position(x_end)
             events = result.timeline.parts[task.index]
             problems = [] if report.ok else [
-                f"flown path touches keep-out {report.closest!r} (clearance {report.minimum:.3f} m)"]
+                f"flown path: the {report.closest_body} touches keep-out {report.closest!r} "
+                f"(clearance {report.minimum:.3f} m)"]
             if leg.kind == "grasp":
                 leg.grasp_error_m = float(np.linalg.norm(ee - task.pickup))
                 robot.set_payload(sc.part.mass)
@@ -221,8 +228,21 @@ class AssemblyMission:
             write_json(self.out_dir / "legs" / leg.name / "result.json", leg.as_dict())
         return x, keep
 
-    def _leg_scene(self, leg: LegResult, x: np.ndarray, goal: np.ndarray, keep: KeepOuts) -> Scene:
-        """The leg as a planning scene (written to ``legs/<leg>/scene.yaml`` to re-plan it alone)."""
+    def _held_obstacles(self, leg: LegResult, x: np.ndarray, goal: np.ndarray, keep: KeepOuts) -> list[dict]:
+        """Configuration-space keep-outs for the part carried on a ``to_place`` leg (margins.py), at the
+        part's offsets from the base at the leg's start and goal."""
+        if leg.kind != "to_place" or not len(keep.physical):
+            return []
+        sc, robot, pos = self.scenario, self.robot, self.robot.layout.position
+        offsets = distinct_offsets([robot.end_effector_position(s) - s[pos] for s in (x, goal)])
+        return held_part_obstacles(keep.physical, offsets, safety_factor=sc.safety_factor,
+                                   carried_radius=max(sc.part.semi_axes), margin=sc.planning_margin,
+                                   plan_radius=sc.robot_radius + sc.planning_margin)
+
+    def _leg_scene(self, leg: LegResult, x: np.ndarray, goal: np.ndarray, keep: KeepOuts,
+                   held: list[dict] = ()) -> Scene:
+        """The leg as a planning scene (written to ``legs/<leg>/scene.yaml`` to re-plan it alone): the
+        active keep-outs, the carried part's ``held`` ones, the ball grown by ``planning_margin``."""
         sc, lay = self.scenario, self.robot.layout
         doc = {
             "name": f"{sc.name}_{leg.name}",
@@ -233,11 +253,12 @@ class AssemblyMission:
             "goal": _pose(goal, lay),
             "obstacles": {
                 "ellipsoids": [{"name": name, "center": c.tolist(), "P": P.tolist()}
-                               for name, c, P in zip(keep.physical.names, keep.physical.centers, keep.physical.P)],
+                               for name, c, P in zip(keep.physical.names, keep.physical.centers, keep.physical.P)]
+                              + list(held),
                 "meshes": [{"name": "printer", "box": [sc.printer.size] * 3, "center": list(sc.printer.center),
                             "rpy": list(sc.printer.rpy)}],
             },
-            "robot_radius": sc.robot_radius,
+            "robot_radius": sc.robot_radius + sc.planning_margin,
             "safety_factor": sc.safety_factor,
             "planner": sc.planner.model_dump(mode="json"),
             "controller": sc.controller.model_dump(mode="json"),

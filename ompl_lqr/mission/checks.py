@@ -1,73 +1,279 @@
-"""The mission's acceptance checks: dense clearance of a flown path and placement error.
+"""The mission's acceptance checks: dense clearance of a flown path, for the whole robot, and the
+placement error.
 
-Clearance is the planners' model of the robot, a ball of ``robot_radius`` about the base centre,
-against every keep-out active during the leg (the printer cube, every part placed before it). The
-flown states are sampled, then re-sampled by linear interpolation so that consecutive positions are
-at most ``step`` metres apart (and at most a quarter of the smallest keep-out length, so a thin
-keep-out cannot hide between two samples). Per keep-out the minimum signed clearance [m] is
-reported: the ellipsoids' certified lower bound (:meth:`EllipsoidSet.clearance`) and the cube's exact
-FCL distance. Positive means the ball never touched that keep-out.
+Three bodies are checked, each against every keep-out active during the leg (the printer cube,
+every part placed before it), and reported separately:
+
+* ``base``: the planners' model, a ball of ``robot_radius`` about the base centre, against the
+  inflated part ellipsoids (semi-axes times ``safety_factor``, then grown by the ball) and the cube
+  (exact FCL distance of the ball). This is what the planners and the MPC guarantee.
+* ``arm``: every URDF ``<collision>`` shape not on the base link (the arm links). Against the cube:
+  exact FCL distances of the shapes (:meth:`MeshKeepOuts.robot_clearance`). Against the parts: a
+  conservative sphere cover of each shape (:class:`SphereCover`: a cylinder cut into slabs no longer
+  than its radius, each inside one sphere; a box into near-cubic cells, each inside its
+  circumsphere), each sphere checked as a point against the part ellipsoids scaled by the safety
+  factor and grown by the sphere's radius (:meth:`EllipsoidSet.inflated`, an outer bound, then
+  :meth:`EllipsoidSet.clearance`, a lower bound): the reported clearance never exceeds the true one.
+* ``part``: the carried part (``to_place`` legs), an ellipsoid at the end-effector, covered by its
+  bounding sphere (radius = largest semi-axis; exact for the shipped round parts), checked the same
+  way (FCL ball distance to the cube).
+
+The flown states are re-sampled by linear interpolation of the full state so that between
+consecutive samples no checked point (base centre, sphere centres, end-effector) moves more than
+``step`` metres (nor more than a quarter of the smallest keep-out length, so a thin keep-out cannot
+hide between two samples). The minimum signed clearance [m] per body and keep-out is reported;
+positive means that body never touched that keep-out.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+import fcl
 import numpy as np
 
+from ..errors import InputError
 from ..scene import EllipsoidSet, KeepOuts, MeshKeepOuts
+from ..scene.mesh import RobotGeometry
 from ..trajectory import Trajectory
+
+BODIES = ("base", "arm", "part")
+
+
+# ---------------------------------------------------------------------------- robot model for the checks
+@dataclass(frozen=True)
+class SphereCover:
+    """Spheres fixed to robot links that together contain the links' collision shapes."""
+
+    links: tuple[str, ...]      # (K,) the link each sphere rides on
+    centers: np.ndarray         # (K, 3) in the link frame
+    radii: np.ndarray           # (K,)
+
+    @classmethod
+    def from_geometry(cls, geometry: RobotGeometry) -> "SphereCover":
+        links, centers, radii = [], [], []
+        for shape in geometry.shapes:
+            local, r = _cover(shape.geometry, shape.link)
+            world = local @ shape.origin[:3, :3].T + shape.origin[:3, 3]
+            links += [shape.link] * len(world)
+            centers.append(world)
+            radii.append(r)
+        if not links:
+            return cls((), np.zeros((0, 3)), np.zeros(0))
+        return cls(tuple(links), np.vstack(centers), np.concatenate(radii))
+
+    def __len__(self) -> int:
+        return len(self.links)
+
+    def world_centers(self, placements: dict) -> np.ndarray:
+        """(K, 3) sphere centres for the links' 4x4 world placements."""
+        out = np.empty((len(self), 3))
+        for k, (link, c) in enumerate(zip(self.links, self.centers)):
+            T = placements[link]
+            out[k] = T[:3, :3] @ c + T[:3, 3]
+        return out
+
+
+def _cover(geometry, link: str) -> tuple[np.ndarray, np.ndarray]:
+    """Sphere centres (in the shape frame) and radii that contain one FCL primitive."""
+    if isinstance(geometry, fcl.Sphere):
+        return np.zeros((1, 3)), np.array([float(geometry.radius)])
+    if isinstance(geometry, fcl.Cylinder):     # along the local z axis
+        r, length = float(geometry.radius), float(geometry.lz)
+        n = max(1, int(np.ceil(length / r)))
+        h = length / n
+        z = -0.5 * length + h * (np.arange(n) + 0.5)
+        return np.column_stack([np.zeros(n), np.zeros(n), z]), np.full(n, np.hypot(r, 0.5 * h))
+    if isinstance(geometry, fcl.Box):
+        side = np.asarray(geometry.side, dtype=float)
+        n = np.maximum(1, np.ceil(side / side.min()).astype(int))
+        cell = side / n
+        axes = [-0.5 * s + c * (np.arange(k) + 0.5) for s, c, k in zip(side, cell, n)]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        return grid, np.full(len(grid), 0.5 * float(np.linalg.norm(cell)))
+    raise InputError("collision geometry", f"{type(geometry).__name__} on link {link!r}",
+                     "the clearance check covers spheres, cylinders and boxes only")
 
 
 @dataclass(frozen=True)
+class RobotBodies:
+    """What the clearance check knows of the robot: the arm's collision shapes (for FCL against
+    meshes) and their sphere cover (against ellipsoids). ``base_link`` is checked as the ball."""
+
+    base_link: str
+    arm: RobotGeometry
+    cover: SphereCover
+
+    @classmethod
+    def from_robot(cls, robot, base_link: str | None = None) -> "RobotBodies":
+        """From the robot's URDF ``<collision>`` elements; no URDF -> no arm shapes (base only)."""
+        urdf = getattr(robot, "urdf", None)
+        geometry = RobotGeometry.from_urdf(urdf) if urdf is not None else RobotGeometry(())
+        base = base_link or (geometry.links[0] if geometry.links else "base_link")
+        arm = RobotGeometry(tuple(s for s in geometry.shapes if s.link != base))
+        return cls(base, arm, SphereCover.from_geometry(arm))
+
+    @classmethod
+    def base_only(cls) -> "RobotBodies":
+        return cls("base_link", RobotGeometry(()), SphereCover((), np.zeros((0, 3)), np.zeros(0)))
+
+
+# ---------------------------------------------------------------------------- the report
+@dataclass(frozen=True)
 class ClearanceReport:
-    per_keepout: dict          # name -> minimum clearance [m] over the leg
-    samples: int               # positions checked
+    per_body: dict             # body (base | arm | part) -> {keep-out name -> minimum clearance [m]}
+    samples: int               # states checked
+
+    @property
+    def per_keepout(self) -> dict:
+        """keep-out -> minimum over the bodies."""
+        out: dict = {}
+        for per in self.per_body.values():
+            for name, value in per.items():
+                out[name] = min(out.get(name, np.inf), value)
+        return out
+
+    def body_minimum(self, body: str) -> float:
+        return min(self.per_body.get(body, {}).values(), default=float("inf"))
 
     @property
     def minimum(self) -> float:
-        return min(self.per_keepout.values(), default=float("inf"))
+        return min((self.body_minimum(b) for b in self.per_body), default=float("inf"))
 
     @property
     def closest(self) -> str | None:
-        return min(self.per_keepout, key=self.per_keepout.get) if self.per_keepout else None
+        per = self.per_keepout
+        return min(per, key=per.get) if per else None
+
+    @property
+    def closest_body(self) -> str | None:
+        bodies = [b for b in self.per_body if self.per_body[b]]
+        return min(bodies, key=self.body_minimum) if bodies else None
 
     @property
     def ok(self) -> bool:
         return self.minimum > 0.0
 
     def as_dict(self) -> dict:
-        return {"min_clearance_m": _finite(self.minimum), "closest_keepout": self.closest, "clear": self.ok,
-                "samples": self.samples, "per_keepout_m": {k: _finite(v) for k, v in self.per_keepout.items()}}
+        d = {"min_clearance_m": _finite(self.minimum), "closest_keepout": self.closest,
+             "closest_body": self.closest_body, "clear": self.ok, "samples": self.samples,
+             "per_keepout_m": {k: _finite(v) for k, v in self.per_keepout.items()}}
+        for body in BODIES:
+            d[f"{body}_m"] = _finite(self.body_minimum(body)) if body in self.per_body else None
+        d["per_body_m"] = {b: {k: _finite(v) for k, v in per.items()} for b, per in self.per_body.items()}
+        return d
 
 
+# ---------------------------------------------------------------------------- sampling
 def dense_positions(positions: np.ndarray, step: float) -> np.ndarray:
     """``positions`` (N, 3) with points inserted so neighbours are at most ``step`` apart."""
     positions = np.atleast_2d(np.asarray(positions, dtype=float))
     if len(positions) < 2:
         return positions
     seg = np.linalg.norm(np.diff(positions, axis=0), axis=1)
-    pieces = np.maximum(1, np.ceil(seg / step).astype(int))
-    out = [positions[:1]]
-    for a, b, n in zip(positions[:-1], positions[1:], pieces):
+    return _subdivide(positions, np.maximum(1, np.ceil(seg / step).astype(int)))
+
+
+def _subdivide(rows: np.ndarray, pieces: np.ndarray) -> np.ndarray:
+    """``rows`` (N, d) with ``pieces[i] - 1`` linearly interpolated rows inserted after row i."""
+    out = [rows[:1]]
+    for a, b, n in zip(rows[:-1], rows[1:], pieces):
         s = np.arange(1, n + 1)[:, None] / n
         out.append(a + s * (b - a))
     return np.vstack(out)
 
 
-def flown_clearance(flown: Trajectory, keepouts: KeepOuts, step: float = 0.01,
-                    position=slice(0, 3)) -> ClearanceReport:
-    """Minimum clearance per keep-out of the base ball along ``flown`` (module doc)."""
+@dataclass
+class _Points:
+    """World positions of the checked points at each dense state."""
+
+    base: np.ndarray                    # (N, 3)
+    spheres: np.ndarray                 # (N, K, 3)
+    ee: np.ndarray                      # (N, 3)
+    placements: list = field(default_factory=list)   # (N,) link placements (for FCL)
+
+
+def _points(robot, states: np.ndarray, bodies: RobotBodies, position) -> _Points:
+    base = states[:, position]
+    n, k = len(states), len(bodies.cover)
+    spheres, ee, placements = np.empty((n, k, 3)), np.empty((n, 3)), []
+    for i, x in enumerate(states):
+        pl = robot.body_placements(x)
+        placements.append(pl)
+        spheres[i] = bodies.cover.world_centers(pl)
+        ee[i] = robot.end_effector_position(x)
+    return _Points(base, spheres, ee, placements)
+
+
+def dense_states(robot, states: np.ndarray, bodies: RobotBodies, step: float, position=slice(0, 3)) -> _Points:
+    """The checked points at ``states`` re-sampled so that no checked point moves more than ``step``
+    between neighbours (states interpolated linearly; module doc)."""
+    states = np.atleast_2d(np.asarray(states, dtype=float))
+    coarse = _points(robot, states, bodies, position)
+    if len(states) < 2:
+        return coarse
+    tracked = np.concatenate([coarse.base[:, None], coarse.spheres, coarse.ee[:, None]], axis=1)
+    moved = np.linalg.norm(np.diff(tracked, axis=0), axis=2).max(axis=1)
+    pieces = np.maximum(1, np.ceil(moved / step).astype(int))
+    if (pieces == 1).all():
+        return coarse
+    return _points(robot, _subdivide(states, pieces), bodies, position)
+
+
+# ---------------------------------------------------------------------------- the check
+def flown_clearance(flown: Trajectory, keepouts: KeepOuts, step: float = 0.01, position=slice(0, 3), *,
+                    robot=None, bodies: RobotBodies | None = None, carried=None) -> ClearanceReport:
+    """Minimum clearance per body and keep-out along ``flown`` (module doc). Without ``robot`` only
+    the base ball is checked; ``carried``: the held part's semi-axes (None when nothing is held)."""
     step = min(float(step), 0.25 * keepouts.smallest_length()) if len(keepouts.names) else float(step)
-    pts = dense_positions(flown.x[:, position], step)
+    if robot is None:
+        points = dense_positions(flown.x[:, position], step)
+        return ClearanceReport({"base": _base(points, keepouts)}, int(len(points)))
+    bodies = bodies if bodies is not None else RobotBodies.from_robot(robot)
+    pts = dense_states(robot, flown.x, bodies, step, position)
+    per = {"base": _base(pts.base, keepouts)}
+    if len(bodies.cover):
+        per["arm"] = _arm(pts, bodies, keepouts)
+    if carried is not None:
+        per["part"] = _spheres(pts.ee[:, None], np.array([float(np.max(carried))]), keepouts)
+    return ClearanceReport(per, int(len(pts.base)))
+
+
+def _base(points: np.ndarray, keepouts: KeepOuts) -> dict:
     per = {}
     ells = keepouts.ellipsoids
     for i, name in enumerate(ells.names):
-        one = EllipsoidSet(ells.centers[i:i + 1], ells.P[i:i + 1], (name,))
-        per[name] = float(np.min(one.clearance(pts)))
+        per[name] = float(np.min(_one(ells, i).clearance(points)))
     radius = keepouts.inflation.robot_radius
     for obstacle in keepouts.meshes.obstacles:
-        per[obstacle.name] = float(np.min(MeshKeepOuts([obstacle]).clearance(pts, radius)))
-    return ClearanceReport(per, int(len(pts)))
+        per[obstacle.name] = float(np.min(MeshKeepOuts([obstacle]).clearance(points, radius)))
+    return per
+
+
+def _arm(pts: _Points, bodies: RobotBodies, keepouts: KeepOuts) -> dict:
+    per = _spheres(pts.spheres, bodies.cover.radii, keepouts, meshes=False)
+    for obstacle in keepouts.meshes.obstacles:
+        one = MeshKeepOuts([obstacle])
+        per[obstacle.name] = float(min(one.robot_clearance(bodies.arm, pl) for pl in pts.placements))
+    return per
+
+
+def _spheres(centers: np.ndarray, radii: np.ndarray, keepouts: KeepOuts, meshes: bool = True) -> dict:
+    """Minimum clearance per keep-out of spheres (N, K, 3) with radii (K,): the part ellipsoids
+    scaled by the safety factor and grown by each radius; meshes by FCL ball distance."""
+    per = {}
+    grown_by = {r: keepouts.physical.scaled(keepouts.inflation.safety_factor).inflated(r) for r in np.unique(radii)}
+    for i, name in enumerate(keepouts.physical.names):
+        per[name] = float(min(np.min(_one(grown_by[r], i).clearance(centers[:, radii == r].reshape(-1, 3)))
+                              for r in grown_by))
+    if meshes:
+        for obstacle in keepouts.meshes.obstacles:
+            one = MeshKeepOuts([obstacle])
+            per[obstacle.name] = float(min(np.min(one.clearance(centers[:, k], r)) for k, r in enumerate(radii)))
+    return per
+
+
+def _one(ells: EllipsoidSet, i: int) -> EllipsoidSet:
+    return EllipsoidSet(ells.centers[i:i + 1], ells.P[i:i + 1], (ells.names[i],))
 
 
 def _finite(value: float):

@@ -5,7 +5,8 @@ their call signatures, so an API change there touches this file alone.
   shortcut smoothing and LQR re-timing -> planned, smoothed, re-timed trajectories + statistics.
 * :func:`manipulation_reference`: a rest-to-rest move (arm joints and/or a short base move) for the
   grasp and release phases, which need no planner.
-* :func:`track_leg`: the named controller flies a reference on the nonlinear plant (the robot).
+* :func:`track_leg`: the named controller flies a reference on the nonlinear plant (the robot);
+  :class:`ControllerPool` keeps controllers across legs (the NMPC's ``set_keepouts``).
 """
 from __future__ import annotations
 
@@ -38,11 +39,11 @@ class TrackedLeg:
 # ---------------------------------------------------------------------------- planning
 def plan_leg(robot, scene, settings, *, seed: int, joints=None, x0=None) -> PlannedLeg:
     """Plan, smooth and re-time the base motion of one leg in ``scene`` (a :class:`~ompl_lqr.scene.Scene`
-    whose start/goal are the leg's). ``settings``: the scenario's PlannerSettings; ``joints``: the
-    arm angles held during the leg; ``x0``: the full start state (default: the scene's start)."""
+    whose start/goal are the leg's). ``settings``: the scenario's PlannerSettings; ``seed``: the
+    smoother's random stream (the post-processing is reproducible); ``joints``: the arm angles held
+    during the leg (the scene's start joints); ``x0``: unused (the re-timing starts on the path)."""
+    from ..planning.postprocess import postprocess
     from ..planning.problem import PlanningProblem
-    from ..planning.retiming import PlannedStateMap, RetimingOptions, SetpointTracker, retime_path
-    from ..planning.smoothing import PolylineCheck, ompl_shortcut
 
     lay = robot.layout
     options = dict(settings.options)
@@ -63,34 +64,34 @@ def plan_leg(robot, scene, settings, *, seed: int, joints=None, x0=None) -> Plan
             [lay.state_names()[i] for i in lay.base_states]}
     planned = result.trajectory if result.trajectory is not None else _untimed(states, "planned", meta)
     planned.meta.update(meta, kind="planned")
-    low, high = scene.bounds.base_box()
-    if settings.smoothing:
-        check = PolylineCheck.from_keepouts(scene.keepouts, position=(0, 1, 2), lower=low, upper=high)
-        smooth = ompl_shortcut(problem.si, states, goal=problem.goal_region, method="max", check=check)
-        path, gain = smooth.path, smooth.length_gain
-    else:
-        path, gain = states, 0.0
-    goal = problem.goal  # the planner stops within its goal tolerance: end the path on the goal itself
-    if np.linalg.norm(path[-1] - goal) > 1e-9:
-        path = np.vstack([path, goal])
-    smoothed = _untimed(path, "smoothed", meta)
-    held = PlannedStateMap.robot_base(robot, joints)
-    start = held.embed(path[0]) if x0 is None else np.asarray(x0, dtype=float)
-    rt = settings.retime
-    tracker = SetpointTracker(robot, h=rt.dt, R=rt.input_weight * np.eye(robot.nu), limits=robot.limits)
-    retime = retime_path(tracker, held.embed(path),
-                         RetimingOptions(channels=tuple(range(lay.n_coords)), advance_tol=rt.advance_tol,
-                                         final_tol=rt.final_tol),
-                         keepouts=scene.keepouts, x0=start)
+    out = postprocess(problem, states, rng=np.random.default_rng(seed), options=_postprocess_options(settings))
+    retime = out.retiming
     if not retime.reached:
-        raise PlanningError(f"LQR re-timing did not reach the goal within {RetimingOptions().max_time:g} s")
+        raise PlanningError(f"LQR re-timing did not reach the goal ({retime.status} after {retime.steps} steps)")
+    path = out.smoothing.path
+    smoothed = _untimed(path, "smoothed", meta)
     retimed = retime.trajectory
     retimed.meta.update(meta, kind="retimed", state_names=lay.state_names(), input_names=lay.input_names())
     stats = {"planner": settings.name, "status": result.status, "planning_time_s": spent, "attempts": attempt + 1,
-             "tree_size": int(result.tree_size), "lqr_cost": float(result.cost), "smoothing_gain": float(gain),
+             "tree_size": int(result.tree_size), "lqr_cost": float(result.cost),
+             "smoothing_gain": float(out.smoothing.length_gain), "smoother": out.smoothing.method,
              "settling_time_s": float(retime.settling_time), "retimed_duration_s": retimed.duration,
-             "retime_min_clearance_m": float(retime.min_clearance), "waypoints": int(len(path))}
+             "retime_min_clearance_m": float(retime.min_clearance), "retiming_attempts": int(retime.attempts),
+             "postprocess_s": float(out.costs.get("postprocess_seconds", np.nan)), "waypoints": int(len(path))}
     return PlannedLeg(planned, smoothed, retimed, stats, retime.waypoints, retime.waypoint_times)
+
+
+def _postprocess_options(settings):
+    """The planning package's post-processing defaults, with the scenario's smoothing switch and
+    re-timing step / tolerances."""
+    from dataclasses import replace
+
+    from ..planning.postprocess import PostprocessOptions
+
+    default = PostprocessOptions()
+    rt = settings.retime
+    return replace(default, smoother=default.smoother if settings.smoothing else "none", tracker_h=rt.dt,
+                   retiming=replace(default.retiming, advance_tol=rt.advance_tol, final_tol=rt.final_tol))
 
 
 def _untimed(states: np.ndarray, kind: str, meta: dict) -> Trajectory:
@@ -109,31 +110,70 @@ def manipulation_reference(robot, start, goal, duration: float, dt: float) -> Tr
     return ref
 
 
-def track_leg(robot, reference: Trajectory, x0, keepouts, settings, *, joint_targets=None) -> TrackedLeg:
+def track_leg(robot, reference: Trajectory, x0, keepouts, settings, *, joint_targets=None,
+              controllers: "ControllerPool | None" = None) -> TrackedLeg:
     """Fly ``reference`` from ``x0`` with the controller named in ``settings`` (ControllerSettings);
-    the MPCs get the active keep-outs as ellipsoids (the cube by its enclosing ellipsoid)."""
-    from ..control import make_controller
+    the MPCs get the active keep-outs as ellipsoids (the cube by its enclosing ellipsoid).
+    ``controllers``: reuse controllers across legs (:class:`ControllerPool`); default: build one."""
     from ..control.reference import full_state_reference
     from ..control.simulator import simulate
 
     reference = full_state_reference(reference, robot, joint_targets)
-    options = dict(settings.options)
-    if settings.name != "lqr":
-        options.setdefault("horizon", settings.horizon)
-        options.setdefault("keepouts", keepouts.as_ellipsoids() if len(keepouts.names) else None)
     start = time.perf_counter()
-    try:
-        controller = make_controller(settings.name, robot, dt=settings.dt, **options)
-    except TypeError as exc:  # an option the controller does not take
-        raise OmplLqrError(f"controller {settings.name!r}: {exc}") from None
+    controller, reused = (controllers or ControllerPool()).get(robot, keepouts, settings)
     build = time.perf_counter() - start
     log = simulate(robot, controller, reference, x0, duration=reference.duration + settings.settle_time,
                    keepouts=keepouts.ellipsoids if len(keepouts.ellipsoids) else None)
     summary = log.summary()
-    stats = {"controller": settings.name, "build_time_s": build, "steps": summary["steps"],
+    stats = {"controller": settings.name, "build_time_s": build, "reused": reused, "steps": summary["steps"],
              "solve_time_ms": summary["solve_time_ms"], "status_counts": summary["status_counts"],
              "position_error_m": summary["position_error_m"]}
     return TrackedLeg(log.to_trajectory(), stats, log)
+
+
+class ControllerPool:
+    """Controllers kept across legs. A controller with ``set_keepouts`` (the NMPC) is built once per
+    payload (its model has the payload's mass built in) with ``max_keepouts`` slots, and gets each
+    leg's keep-outs swapped in; a controller without it is rebuilt for every leg (the fallback).
+
+    ``max_keepouts``: slots to preallocate (the mission's final keep-out count), so swapping never
+    rebuilds the solver."""
+
+    def __init__(self, max_keepouts: int | None = None):
+        self.max_keepouts = max_keepouts
+        self._built: dict = {}
+
+    def get(self, robot, keepouts, settings) -> tuple[object, bool]:
+        """(controller ready for ``keepouts``, whether it was reused)."""
+        ellipsoids = keepouts.as_ellipsoids() if len(keepouts.names) else None
+        key = (settings.name, round(float(robot.payload), 9))
+        cached = self._built.get(key)
+        if cached is not None:
+            cached.set_keepouts(ellipsoids)
+            return cached, True
+        controller = self._make(robot, ellipsoids, settings)
+        if hasattr(controller, "set_keepouts"):
+            self._built[key] = controller
+        return controller, False
+
+    def _make(self, robot, ellipsoids, settings):
+        from ..control import make_controller
+
+        options = dict(settings.options)
+        if settings.name != "lqr":
+            options.setdefault("horizon", settings.horizon)
+            options.setdefault("keepouts", ellipsoids)
+            if self.max_keepouts:
+                options.setdefault("max_keepouts", self.max_keepouts)
+        without_slots = {k: v for k, v in options.items() if k != "max_keepouts"}
+        for attempt in (options, without_slots):
+            try:
+                return make_controller(settings.name, robot, dt=settings.dt, **attempt)
+            except TypeError as exc:  # an option the controller does not take
+                error = exc
+                if "max_keepouts" not in str(exc) or attempt is without_slots:
+                    break
+        raise OmplLqrError(f"controller {settings.name!r}: {error}") from None
 
 
 def _at_rest(robot, x) -> np.ndarray:

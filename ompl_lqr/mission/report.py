@@ -36,7 +36,10 @@ COLUMNS = [
     ("MPC p95 [ms]", lambda d: _solve(d, "p95"), "{:.2f}"),
     ("MPC max [ms]", lambda d: _solve(d, "max"), "{:.2f}"),
     ("min clearance [m]", lambda d: d["clearance"].get("min_clearance_m"), "{:.3f}"),
-    ("closest keep-out", lambda d: d["clearance"].get("closest_keepout"), "{}"),
+    ("base [m]", lambda d: d["clearance"].get("base_m"), "{:.3f}"),
+    ("arm [m]", lambda d: d["clearance"].get("arm_m"), "{:.3f}"),
+    ("carried part [m]", lambda d: d["clearance"].get("part_m"), "{:.3f}"),
+    ("closest", lambda d: _closest(d["clearance"]), "{}"),
     ("clear", lambda d: _yes(d["clearance"].get("clear")), "{}"),
     ("placement error [m]", lambda d: d.get("placement_error_m") if d.get("placement_error_m") is not None
      else d.get("grasp_error_m"), "{:.4f}"),
@@ -51,6 +54,12 @@ def _percent(gain):
 
 def _solve(d, key):
     return (d["tracking"].get("solve_time_ms") or {}).get(key)
+
+
+def _closest(clearance: dict):
+    """``body/keep-out`` of the leg's minimum clearance (``printer`` alone for an old base-only check)."""
+    body, name = clearance.get("closest_body"), clearance.get("closest_keepout")
+    return None if name is None else (f"{body}/{name}" if body else name)
 
 
 def _yes(flag):
@@ -121,11 +130,16 @@ def write_report(result, out_dir: str | Path, figures: dict[str, str], replay: s
              f"- mission time (simulated): {result.timeline.end_time:.1f} s; wall time: {result.wall_time_s:.1f} s",
              ""]
     lines += ["## Checks", "",
-              "Clearance: every flown trajectory is sampled at most "
-              f"{sc.checks.clearance_step:g} m apart and checked against every keep-out active during its leg "
-              f"(the printer cube and each part placed before it; the robot is a ball of {sc.robot_radius:g} m "
-              f"about its base centre, part ellipsoids are scaled by the safety factor {sc.safety_factor:g}). "
-              "The minimum must be positive.", "",
+              "Clearance: every flown trajectory is re-sampled so that no checked point moves more than "
+              f"{sc.checks.clearance_step:g} m between samples, and checked against every keep-out active during its "
+              "leg (the printer cube and each part placed before it; part ellipsoids scaled by the safety factor "
+              f"{sc.safety_factor:g}). Three bodies, reported separately: the **base** as the planners' ball of "
+              f"{sc.robot_radius:g} m about its centre; the **arm** links by their URDF collision shapes (exact FCL "
+              "distance to the cube, a conservative sphere cover against the parts); the **carried part** (printer "
+              "to site) by its bounding sphere at the end-effector. The minimum of each must be positive. "
+              f"The legs are planned with a {sc.robot_radius + sc.planning_margin:g} m ball, and with the carried "
+              f"part kept {sc.planning_margin:g} m clear of the placed parts (`planning_margin`, "
+              "ompl_lqr/mission/margins.py).", "",
               f"Placement: the end-effector at release must be within {tol:g} m of the part's target "
               f"(and within {tol:g} m of the waiting part when grasping).", ""]
     for d in legs:
@@ -138,7 +152,9 @@ def write_report(result, out_dir: str | Path, figures: dict[str, str], replay: s
         elif d.get("grasp_error_m") is not None:
             extra = f"; grasp error {d['grasp_error_m']:.4f} m"
         minimum = c.get("min_clearance_m")
-        mtext = f"min clearance {minimum:.3f} m to `{c.get('closest_keepout')}`" if minimum is not None else "no keep-out"
+        bodies = ", ".join(f"{b} {c[f'{b}_m']:.3f}" for b in ("base", "arm", "part") if c.get(f"{b}_m") is not None)
+        mtext = (f"min clearance {minimum:.3f} m ({c.get('closest_body') or 'base'} to `{c.get('closest_keepout')}`; "
+                 f"{bodies})" if minimum is not None else "no keep-out")
         status = "" if d["status"] == "ok" else f" — **{d['status']}: {d['reason']}**"
         lines.append(f"- leg {d['index']} ({d['kind']}, part {d['part']}): {clear}, {mtext}{extra}{status}")
     lines += ["", "## Per-leg summary", "", markdown_table(legs), "",

@@ -12,6 +12,7 @@ naming the dotted field, e.g. ``structure.parts[3]``, and the offending value)::
     part: {semi_axes: [a, b, c], mass: 1.0}              # each part's physical ellipsoid [m] and mass [kg]
     robot_radius: 0.25                  # the base is a ball of this radius (planners' model)
     safety_factor: 1.2                  # the paper's P_obs safety factor: semi-axes times this, then + ball
+    planning_margin: 0.05               # legs planned with the ball + this; the carried part kept this clear
     structure: {layout: pyramid, base_center: [...], spacing: 0.3, levels: 3}   # or parts: [[x,y,z], ...]
     arm: {grasp: [0.785398, 0.0], retract: [0.0, 0.0], move_time: 3.0}
     approach: {retreat: 0.2, yaw_candidates: 24}
@@ -166,6 +167,7 @@ class Scenario(_Spec):
     part: PartSpec = PartSpec()
     robot_radius: NonNegative = 0.25
     safety_factor: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.2
+    planning_margin: NonNegative = 0.05   # legs are planned with robot_radius + this, the carried part too (margins.py)
     structure: StructureSpec
     arm: ArmSpec = ArmSpec()
     approach: ApproachSpec = ApproachSpec()
@@ -245,9 +247,10 @@ class Scenario(_Spec):
     def inflation(self) -> Inflation:
         return Inflation(robot_radius=self.robot_radius, safety_factor=self.safety_factor)
 
-    def initial_keepouts(self) -> KeepOuts:
-        """The keep-outs before any part is placed: the printer cube."""
-        return KeepOuts.build(EllipsoidSet.empty(), MeshKeepOuts([self.printer.obstacle()]), self.inflation())
+    def initial_keepouts(self, margin: float = 0.0) -> KeepOuts:
+        """The keep-outs before any part is placed: the printer cube (``margin``: grow the ball by it)."""
+        inflation = Inflation(robot_radius=self.robot_radius + margin, safety_factor=self.safety_factor)
+        return KeepOuts.build(EllipsoidSet.empty(), MeshKeepOuts([self.printer.obstacle()]), inflation)
 
     def tasks(self, robot) -> list["PartTask"]:
         """Where the base stands to grasp, place and retreat for each part (see the module doc).
@@ -259,7 +262,7 @@ class Scenario(_Spec):
         offset = robot.end_effector_position(robot.hover_state(joints=grasp))
         targets, layers = self.targets(), self.layers()
         _check_parts_apart(targets, self.part.semi_axes)
-        keep = self.initial_keepouts()
+        keep = self.initial_keepouts(margin=self.planning_margin)   # every pose must be valid for the planners
         pickup = np.asarray(self.printer.pickup, dtype=float)
         if not keep.meshes.is_free(pickup, max(self.part.semi_axes)):
             raise SceneError("printer.pickup", self.printer.pickup, "the waiting part would overlap the printer cube")
