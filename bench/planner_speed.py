@@ -2,7 +2,7 @@
 
     python bench/planner_speed.py iter 1000 3000 10000   # ms/iteration at those tree sizes
     python bench/planner_speed.py first 20 10            # first-solution time over 20 seeds, 10 s cap
-    python bench/planner_speed.py cost 3 10              # path_cost after 10 s: ours vs og.RRTstar (2 objectives)
+    python bench/planner_speed.py cost 10 10             # re-timed LQR cost after 10 s: ours vs og.RRTstar (2 objectives)
 """
 import sys
 import time
@@ -50,23 +50,37 @@ def first_solutions(seeds, cap):
 
 
 def costs(seeds, budget):
-    """path_cost of the returned states and the re-timed LQR cost (the same smoothing + LQR
-    re-timing pipeline as the planner benchmark, postprocess.postprocess) per planner."""
+    """path_cost of the returned states and the re-timed LQR cost per planner: every path through the
+    same post-processing (postprocess.postprocess: seeded shortcuts + LQR re-timing of the vertices);
+    for LQR-RRT* also its own trajectory followed (reference="trajectory"). Ratios to og.RRTstar."""
     from ompl_lqr.planning.postprocess import PostprocessOptions, postprocess
 
     pr = problem()
+    medians = {}
     for name in ("lqr_rrtstar", "rrtstar", "rrtstar_lqr"):
-        vals, retimed = [], []
+        vals, retimed, followed, secs = [], [], [], []
         for seed in range(seeds):
             kw = {"seed": seed} if name == "lqr_rrtstar" else {}
             r = pr.solve(name, time=budget, **kw)
             vals.append(r.cost if r.exact else np.inf)
-            post = postprocess(pr, r.states, rng=np.random.default_rng(seed), options=PostprocessOptions()) \
-                if r.exact else None
-            retimed.append(post.summary()["lqr_cost"] if post is not None else np.inf)
-        print(f"{name}: after {budget} s over {seeds} runs: path_cost median {np.median(vals):.2f} "
-              f"({', '.join(f'{v:.2f}' for v in vals)}); re-timed LQR cost median {np.median(retimed):.2f} "
-              f"({', '.join(f'{v:.2f}' for v in retimed)})", flush=True)
+            if not r.exact:
+                retimed.append(np.inf)
+                continue
+            t0 = time.perf_counter()
+            post = postprocess(pr, r.states, rng=np.random.default_rng(seed), options=PostprocessOptions())
+            secs.append(time.perf_counter() - t0)
+            retimed.append(post.summary()["lqr_cost"])
+            if r.trajectory is not None:
+                own = postprocess(pr, r.states, rng=np.random.default_rng(seed), trajectory=r.trajectory,
+                                  options=PostprocessOptions(reference="trajectory"))
+                followed.append(own.summary()["lqr_cost"])
+        medians[name] = float(np.median(retimed))
+        extra = f"; own trajectory followed: median {np.median(followed):.2f}" if followed else ""
+        print(f"{name}: after {budget} s over {seeds} runs: path_cost median {np.median(vals):.2f}; re-timed LQR "
+              f"cost median {medians[name]:.2f} ({', '.join(f'{v:.2f}' for v in retimed)}); post-processing "
+              f"max {max(secs, default=0):.2f} s{extra}", flush=True)
+    print(f"ratio lqr_rrtstar / rrtstar (re-timed, medians): {medians['lqr_rrtstar'] / medians['rrtstar']:.3f}; "
+          f"/ rrtstar_lqr: {medians['lqr_rrtstar'] / medians['rrtstar_lqr']:.3f}")
 
 
 if __name__ == "__main__":
