@@ -170,9 +170,13 @@ def test_formulations_have_the_same_cost_and_constraints():
     np.testing.assert_allclose(np.asarray(g_ss).ravel()[ss.keepout_rows.ravel()],
                                np.asarray(g_ms).ravel()[ms.keepout_rows.ravel()], rtol=1e-12)
     # the keep-out rows are the paper's (p - c)' P (p - c), checked against the EllipsoidSet
-    centers = p[-12:].reshape(4, 1, 3)
+    centers = p[-21:-9].reshape(4, 1, 3)
     moved = EllipsoidSet(centers[0], KEEP.P)
     assert np.asarray(g_ss).ravel()[0] == pytest.approx(moved.values(xs[1][:3]) + 1.0, rel=1e-12)
+    # the shapes are parameters: another shape in p changes the rows without a new NLP
+    other = EllipsoidSet.from_semi_axes(centers[0], [[0.5, 0.2, 0.4]])
+    p2 = spec.parameter(x0, rng.normal(size=(5, 6)), rng.normal(size=(4, 3)), centers, other.P)
+    assert float(fg["ss"](U.ravel(), p2)[1][0]) == pytest.approx(other.values(xs[1][:3]) + 1.0, rel=1e-12)
     assert np.abs(np.asarray(g_ms).ravel()[ms.gap_rows.ravel()]).max() < 1e-12
 
 
@@ -217,3 +221,60 @@ def test_bad_settings_are_typed_errors(plant):
     ctrl = controller("nmpc", plant)
     with pytest.raises(InputError, match="reset"):
         ctrl.step(0.0, np.zeros(6))
+
+
+@pytest.fixture(scope="module")
+def alpaqa_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("alpaqa")
+
+
+@pytest.mark.compiler
+def test_alpaqa_panoc_solves_like_ipopt_and_tracks(plant, reference, alpaqa_cache):
+    """The alpaqa package's compiled problem (box U, keep-outs in the ALM, scaled variables): the
+    same optimal inputs as ipopt, a new terminal weight reuses the compiled problem, and a closed
+    loop never enters the keep-out."""
+    x0 = np.r_[0.55, 0.0, 0.0, 0.4, 0.0, 0.0]
+    ipopt = controller("nmpc-ipopt", plant, tol=1e-10, solver_options={"ipopt.acceptable_iter": 0})
+    ipopt.reset(reference, x0)
+    base = ipopt.solve(1.4, x0)
+    panoc = controller("nmpc", plant, compiled="auto", cache_dir=alpaqa_cache, tol=1e-8,
+                       solver_options={"panoc": {"max_iter": 2000}, "alm": {"max_iter": 50}})
+    assert panoc.solver == "alpaqa" and panoc.compiled
+    panoc.reset(reference, x0)
+    np.testing.assert_allclose(panoc.solve(1.4, x0), base, atol=1e-5)
+    # another terminal weight is a parameter: the same compiled problem, a different solution
+    heavy = panoc.S.with_terminal_weight(50 * panoc.S.P_N.reshape(6, 6))
+    assert heavy.problem is panoc.S.problem
+    res = heavy(x0=panoc.last_solution, p=panoc.parameter(1.4, x0)[0], lam_g0=np.zeros(panoc.nlp.n_con))
+    assert heavy.stats()["success"] and np.abs(res["x"] - panoc.last_solution).max() > 1e-3
+    fast = controller("nmpc", plant, compiled="auto", cache_dir=alpaqa_cache)
+    sim = simulate(plant, fast, reference, duration=6.0, substeps=4, keepouts=KEEP)
+    assert sim.status.count("ok") == sim.steps and sim.keepout_margin.min() >= 0.0
+    assert np.linalg.norm(sim.x[-1, :3] - [2.0, 0, 0]) < 0.02
+
+
+def test_set_keepouts_swaps_obstacles_without_rebuilding(plant, reference):
+    """Moved / reshaped keep-outs in preallocated slots (dummy-padded): the solver object stays and the
+    solution equals a controller built for the new keep-outs; more keep-outs than slots rebuild once."""
+    x0 = np.r_[0.55, 0.0, 0.0, 0.4, 0.0, 0.0]
+    moved = EllipsoidSet.from_semi_axes([[1.0, -0.05, 0.05]], [0.35, 0.25, 0.3])
+    ctrl = controller("nmpc-ms", plant, keepouts=KEEP, max_keepouts=3)
+    ctrl.reset(reference, x0)
+    S = ctrl.S
+    before = ctrl.solve(1.4, x0)
+    ctrl.set_keepouts(moved)
+    after = ctrl.solve(1.4, x0)
+    assert ctrl.S is S and ctrl.nlp.spec.n_obstacles == 3
+    fresh = controller("nmpc-ms", plant, keepouts=moved)
+    fresh.reset(reference, x0)
+    np.testing.assert_allclose(after, fresh.solve(1.4, x0), atol=1e-6)
+    assert np.abs(after - before).max() > 1e-3                 # the new obstacle mattered
+    ctrl.set_keepouts(None)                                      # all slots dummies: plain tracking
+    free = controller("nmpc-ms", plant, keepouts=None)
+    free.reset(reference, x0)
+    np.testing.assert_allclose(ctrl.solve(1.4, x0), free.solve(1.4, x0), atol=1e-6)
+    four = EllipsoidSet.from_semi_axes(np.array([[1.0, 0.05, 0.0]] * 4) + np.arange(4)[:, None] * [0, 0, 2.0],
+                                       [[0.3, 0.3, 0.3]] * 4)
+    ctrl.set_keepouts(four)
+    assert ctrl.S is not S and ctrl.keepout_slots == 4
+    np.testing.assert_allclose(ctrl.solve(1.4, x0), before, atol=1e-6)   # the extra three are far away

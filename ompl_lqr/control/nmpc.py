@@ -52,13 +52,18 @@ log = logging.getLogger(__name__)
 # name -> (formulation, solver)
 VARIANTS = {
     "nmpc": ("ss", "alpaqa"),
+    "nmpc-alpaqa-plugin": ("ss", "alpaqa-plugin"),
     "nmpc-ipopt": ("ss", "ipopt"),
     "nmpc-ms": ("ms", "sqp"),
     "nmpc-rti": ("ms", "rti"),
     "nmpc-ms-ipopt": ("ms", "ipopt"),
     "nmpc-ms-fatrop": ("ms", "fatrop"),
 }
-DEFAULT_TOL = {"alpaqa": 1e-3, "ipopt": 1e-6, "sqp": 1e-6, "rti": 1e-6, "fatrop": 1e-6}
+DEFAULT_TOL = {"alpaqa": 1e-2, "alpaqa-plugin": 1e-3, "ipopt": 1e-6, "sqp": 1e-6, "rti": 1e-6, "fatrop": 1e-6}
+# Padding obstacles (set_keepouts with fewer keep-outs than slots): a sphere of radius DUMMY_RADIUS
+# whose centre sits 2 radii from the measured position at every step, so h = (p-c)'P(p-c) stays
+# ~4 >= 1 over the horizon with a gradient of ~4 / DUMMY_RADIUS: inactive and harmless to scaling.
+DUMMY_RADIUS = 100.0
 
 
 # ---------------------------------------------------------------------------- the step Function
@@ -161,7 +166,7 @@ _QUIET = {"print_time": False, "record_time": True}
 def solver_options(solver: str, problem: Nlp, *, tol: float, max_iter: int | None,
                    max_time: float | None) -> tuple[str, dict]:
     """(CasADi plugin, options) for one of the solvers of :data:`VARIANTS` (nmpc-timings.md)."""
-    if solver == "alpaqa":
+    if solver == "alpaqa-plugin":
         alm = {"tolerance": tol, "dual_tolerance": tol, "max_iter": max_iter or 100}
         panoc = {"max_iter": 2000}
         if max_time is not None:
@@ -210,7 +215,8 @@ class NonlinearMPC(Controller):
                  joint_setpoint=None, tol: float | None = None, max_time: float | None = None,
                  max_iter: int | None = None, solver_options: dict | None = None,
                  accept_inexact: bool = True, feasibility_tol: float = 1e-4,
-                 keepout_margin: float = 0.01, **common):
+                 keepout_margin: float = 0.01, max_keepouts: int | None = None, panoc_scaling: bool = True,
+                 **common):
         default_form, default_solver = VARIANTS.get(name, ("ss", "alpaqa"))
         self.name = name
         self.formulation = formulation or default_form
@@ -235,10 +241,23 @@ class NonlinearMPC(Controller):
         self.feasibility_tol = float(feasibility_tol)
         self.keepout_margin = float(keepout_margin)
         self.joint_setpoint = None if joint_setpoint is None else as_array(joint_setpoint, "joint_setpoint")
+        if self.solver == "alpaqa" and not _alpaqa_usable(compiled):
+            log.warning("%s: alpaqa needs its compiled problem (compiled=%r, compiler/alpaqa missing): "
+                        "using CasADi's alpaqa plugin", name, compiled)
+            self.solver = "alpaqa-plugin"
+        self.cache_dir = cache_dir
+        self.panoc_scaling = bool(panoc_scaling)
+        self.keepout_slots = max(len(self.problem.keepouts), int(max_keepouts or 0))
+        self._panoc = None
+        if self.solver in ("alpaqa", "alpaqa-plugin") and self.formulation != "ss":
+            raise InputError("solver", self.solver, "PANOC takes the single-shooting formulation")
         self.F, self.compiled = step_function(system, self.dt, step=step, dynamics=dynamics,
-                                              compiled=compiled, cache_dir=cache_dir,
+                                              compiled=False if self.solver == "alpaqa" else compiled,
+                                              cache_dir=cache_dir,
                                               order=1 if self.solver in ("sqp", "rti", "fatrop") or
                                               (self.solver == "ipopt" and self.formulation == "ms") else 2)
+        if self.solver == "alpaqa":
+            self.compiled = True        # alpaqa compiles the whole problem (cost, constraints, gradients)
         if (self.F.size1_in(0), self.F.size1_in(1)) != (self.problem.nx, self.problem.nu):
             raise ModelError(f"step Function is ({self.F.size1_in(0)}, {self.F.size1_in(1)}), the system "
                              f"({self.problem.nx}, {self.problem.nu})")
@@ -274,12 +293,14 @@ class NonlinearMPC(Controller):
     def _build(self, QN):
         inputs = self.problem.inputs
         keep = self.problem.keepouts
-        shapes = np.asarray(keep.ellipsoids.P) if len(keep) else np.zeros((0, 3, 3))
+        shapes = self._shapes()
         rows = tuple(range(self.problem.nx))[keep.position]
         W = self.problem.weights
         spec = OcpSpec(self.F, self.N, W.Q, W.R, QN, inputs.lower, inputs.upper, rows, shapes,
                        self.keepout_margin)
         nlp = single_shooting(spec) if self.formulation == "ss" else multiple_shooting(spec)
+        if self.solver == "alpaqa":
+            return self._build_panoc(nlp, QN)
         plugin, opts = solver_options(self.solver, nlp, tol=self.tol, max_iter=self.max_iter,
                                       max_time=self.max_time)
         opts = _merge(opts, self.extra_options)
@@ -289,19 +310,94 @@ class NonlinearMPC(Controller):
                   nlp.kind, nlp.n_var, nlp.n_con, time.perf_counter() - start)
         return nlp, S, nlp.shift_variables(), nlp.shift_constraints()
 
+    def _build_panoc(self, nlp, QN):
+        """alpaqa's compiled problem, once per controller: a new terminal weight is a parameter."""
+        from .panoc import PanocSolver
+
+        if self._panoc is None:
+            start = time.perf_counter()
+            opts = {k: v for k, v in self.extra_options.items() if k in ("alm", "panoc", "lbfgs")}
+            name = "nmpc_" + "".join(c if c.isalnum() else "_" for c in str(getattr(self.system, "name", "system")))
+            self._panoc = (nlp, PanocSolver(nlp, QN, tol=self.tol, max_iter=self.max_iter, max_time=self.max_time,
+                                            options=opts, cache_dir=self.cache_dir, name=name))
+            log.debug("%s: alpaqa problem ready in %.2f s", self.name, time.perf_counter() - start)
+        nlp0, solver = self._panoc
+        S = solver.with_terminal_weight(QN)
+        if self.panoc_scaling:
+            S.set_scaling(self._gauss_newton_scaling(nlp0, QN))
+        return nlp0, S, nlp0.shift_variables(), nlp0.shift_constraints()
+
+    def _gauss_newton_scaling(self, nlp, QN) -> np.ndarray:
+        """1 / sqrt(diag) of the Gauss-Newton Hessian of the cost (terminal weight QN) at the
+        reference's first window: PANOC's variable scaling."""
+        if getattr(self, "_hess_diag", None) is None:     # built once per controller (~2 s for the robot)
+            w, p = nlp.nlp["x"], nlp.nlp["p"]
+            f, PN = nlp.terminal_cost
+            self._hess_diag = ca.Function("gn_diag", [w, p, PN], [ca.diag(ca.hessian(f, w)[0])])
+        hess = self._hess_diag
+        Xr, Ur = self.grid.window(0, self.N)
+        M = self.keepout_slots
+        par = nlp.spec.parameter(Xr[0], Xr, Ur, np.zeros((self.N, M, 3)), np.zeros((M, 3, 3)))
+        w0 = self.problem.inputs.clip(Ur).ravel()
+        d = np.asarray(hess(w0, par, np.ascontiguousarray(QN).ravel())).ravel()
+        return 1.0 / np.sqrt(np.maximum(d, 1e-9 * max(d.max(), 1e-12)))
+
+    # ------------------------------------------------------------------ keep-outs
+    def set_keepouts(self, keepouts) -> None:
+        """Swap the keep-outs (an EllipsoidSet, a scene's keep-outs, or None) without rebuilding the
+        solver while they fit the preallocated slots (``max_keepouts``, default: the number given at
+        construction); unused slots hold far-away dummy spheres. More keep-outs than slots rebuild
+        the solvers once (logged) and raise the slot count. Centres and shapes are NLP parameters,
+        so new positions, shapes and motions all take effect at the next step; the keep-out
+        multipliers of the warm start are reset."""
+        from .base import KeepOuts
+
+        position = self.problem.keepouts.position
+        if hasattr(keepouts, "as_ellipsoids"):
+            keepouts = keepouts.as_ellipsoids()
+        keep = keepouts if isinstance(keepouts, KeepOuts) else KeepOuts(keepouts, position)
+        self.problem.keepouts = keep
+        if len(keep) > self.keepout_slots:
+            log.info("%s: %d keep-outs > %d slots: rebuilding the solver", self.name, len(keep), self.keepout_slots)
+            self.keepout_slots = len(keep)
+            self._solvers.clear()
+            self._panoc = None
+            if self.nlp is not None:
+                QN = self.nlp.spec.P_N
+                self._solvers[QN.tobytes()] = self._build(QN)
+                self.nlp, self.S, self._shift_w, self._shift_g = self._solvers[QN.tobytes()]
+                self.w = None
+                self.lam_g = np.zeros(self.nlp.n_con)
+                self.lam_x = np.zeros(self.nlp.n_var)
+            return
+        if self.nlp is not None:
+            self.lam_g[self.nlp.keepout_rows.ravel()] = 0.0
+
+    def _shapes(self) -> np.ndarray:
+        """(slots, 3, 3) shape matrices: the keep-outs', then the dummies'."""
+        keep = self.problem.keepouts
+        real = np.asarray(keep.ellipsoids.P, float).reshape(-1, 3, 3) if len(keep) else np.zeros((0, 3, 3))
+        dummy = np.broadcast_to(np.eye(3) / DUMMY_RADIUS**2, (self.keepout_slots - len(keep), 3, 3))
+        return np.concatenate([real, dummy])
+
     # ------------------------------------------------------------------ one step
     def parameter(self, t: float, x: np.ndarray) -> np.ndarray:
-        """The NLP parameter at time ``t``: state, reference window, keep-out centres per stage."""
+        """The NLP parameter at time ``t``: state, reference window, keep-out centres per stage and
+        shapes (padded with dummies to the slot count)."""
         k = self.grid.index(t)
         Xr, Ur = self.grid.window(k, self.N)
         keep = self.problem.keepouts
         if len(keep):
             times = t + self.dt * np.arange(1, self.N + 1)
             moving = getattr(keep.ellipsoids, "has_motion", False)
-            centers = np.asarray(keep.ellipsoids.centers_at(times if moving else None, self.N))
+            centers = np.asarray(keep.ellipsoids.centers_at(times if moving else None, self.N)).reshape(self.N, -1, 3)
         else:
             centers = np.zeros((self.N, 0, 3))
-        return self.nlp.spec.parameter(x, Xr, Ur, centers), Xr, Ur
+        n_dummy = self.keepout_slots - centers.shape[1]
+        if n_dummy:
+            far = x[keep.position] + np.array([2 * DUMMY_RADIUS, 0.0, 0.0])
+            centers = np.concatenate([centers, np.broadcast_to(far, (self.N, n_dummy, 3))], axis=1)
+        return self.nlp.spec.parameter(x, Xr, Ur, centers, self._shapes()), Xr, Ur
 
     def initial_guess(self, x: np.ndarray, Xr: np.ndarray, Ur: np.ndarray) -> np.ndarray:
         """Shifted previous solution, else the reference (inputs clipped to U)."""
@@ -424,6 +520,13 @@ class NonlinearMPC(Controller):
         if info.status != "ok":
             raise InputError("solve", info.status, f"the solver did not converge ({info.message})")
         return self.plan.copy()
+
+
+def _alpaqa_usable(compiled) -> bool:
+    from ..model import codegen
+    from .panoc import available
+
+    return compiled is not False and codegen.find_compiler() is not None and available()
 
 
 def _violation(w, g, nlp: Nlp) -> float:

@@ -12,7 +12,9 @@ Problem (paper Eqs. singleshootingmpc, ellconfull, ellconful2l), stage k = 0..N-
 ``r``/``v`` are the reference states/inputs, ``P_N`` the DARE solution (terminal weight). The stage-0
 state term is a constant and left out. Everything time-varying is a parameter:
 
-    p = [x0 (nx), vec(R) (nx (N+1)), vec(V) (nu N), vec(C) (d M N)]   with C[:, j + M (k-1)] = c_jk
+    p = [x0 (nx), vec(R) (nx (N+1)), vec(V) (nu N), vec(C) (d M N), vec(P_1..P_M) (M d d)]
+    with C[:, j + M (k-1)] = c_jk (the shapes P_j are parameters too: keep-outs can be swapped
+    without rebuilding a solver, see NonlinearMPC.set_keepouts)
 
 Single shooting (:func:`single_shooting`): variables U only; the predicted states come from calling
 the one small step Function ``F`` N times (never one expanded expression of the horizon).
@@ -100,15 +102,19 @@ class OcpSpec:
         """Keep-out constraints in the horizon: one per obstacle and stage 1..N."""
         return self.n_obstacles * self.N
 
-    def parameter(self, x0, Xref, Uref, centers) -> np.ndarray:
+    def parameter(self, x0, Xref, Uref, centers, shapes=None) -> np.ndarray:
         """The parameter vector ``p``: ``Xref`` (N+1, nx), ``Uref`` (N, nu), ``centers`` (N, M, d)
-        (stage 1..N)."""
+        (stage 1..N), ``shapes`` (M, d, d) (default: the spec's ``shapes``; a parameter so that
+        keep-outs can change without rebuilding the solver)."""
+        shapes = self.shapes if shapes is None else shapes
         return np.concatenate([np.asarray(x0, float).ravel(), np.asarray(Xref, float).ravel(),
-                               np.asarray(Uref, float).ravel(), np.asarray(centers, float).ravel()])
+                               np.asarray(Uref, float).ravel(), np.asarray(centers, float).ravel(),
+                               np.asarray(shapes, float).ravel()])
 
     @property
     def n_param(self) -> int:
-        return self.nx * (self.N + 2) + self.nu * self.N + self.dim * self.n_keepout
+        return (self.nx * (self.N + 2) + self.nu * self.N + self.dim * self.n_keepout
+                + self.n_obstacles * self.dim ** 2)
 
 
 def _matrix(value, name: str, n: int) -> np.ndarray:
@@ -136,6 +142,7 @@ class Nlp:
     keepout_rows: np.ndarray  # (N, M) rows of the keep-out constraints of stages 1..N
     gap_rows: np.ndarray | None  # (N, nx) rows of the gap constraints (multiple shooting only)
     residuals: ca.Function | None = None   # (w, p) -> least-squares residuals r, f = |r|^2
+    terminal_cost: tuple | None = None     # (f with P_N symbolic, the P_N symbol (nx*nx, 1), row-major)
 
     @property
     def n_var(self) -> int:
@@ -169,23 +176,26 @@ class _Symbols:
     def __init__(self, spec: OcpSpec):
         nx, nu, N, d, M = spec.nx, spec.nu, spec.N, spec.dim, spec.n_obstacles
         self.p = ca.MX.sym("p", spec.n_param)
-        sizes = [nx, nx * (N + 1), nu * N, d * M * N]
-        x0, xr, ur, cs = ca.vertsplit(self.p, list(np.cumsum([0] + sizes)))
+        sizes = [nx, nx * (N + 1), nu * N, d * M * N, M * d * d]
+        x0, xr, ur, cs, ps = ca.vertsplit(self.p, list(np.cumsum([0] + sizes)))
         self.x0 = x0
         # parameter() flattens (N+1, nx) row-major, so column k of this (nx, N+1) reshape is r_k
         self.Xr = ca.reshape(xr, nx, N + 1)
         self.Ur = ca.reshape(ur, nu, N)
         self.C = ca.reshape(cs, d, M * N)
+        # parameter() flattens (M, d, d) row-major; the shapes are symmetric, so the reshape's
+        # transpose does not matter
+        self.P = [ca.reshape(ps[j * d * d:(j + 1) * d * d], d, d) for j in range(M)]
 
 
-def _keepouts(spec: OcpSpec, x, C, k: int):
+def _keepouts(spec: OcpSpec, x, sym: "_Symbols", k: int):
     """(M,) values (p - c)' P (p - c) of stage k >= 1 (>= 1 is free), paper Eq. ellconful2l."""
     pos = ca.vertcat(*[x[i] for i in spec.positions])
     M = spec.n_obstacles
     vals = []
     for j in range(M):
-        e = pos - C[:, j + M * (k - 1)]
-        vals.append(ca.bilin(ca.DM(spec.shapes[j]), e, e))
+        e = pos - sym.C[:, j + M * (k - 1)]
+        vals.append(ca.bilin(sym.P[j], e, e))
     return ca.vertcat(*vals) if vals else ca.MX(0, 1)
 
 
@@ -197,7 +207,9 @@ def single_shooting(spec: OcpSpec) -> Nlp:
     U = ca.MX.sym("U", nu, N)
     Qd, Rd, Pd = ca.DM(spec.Q), ca.DM(spec.R), ca.DM(spec.P_N)
     LQ, LR, LP = (ca.DM(_sqrt_psd(m)) for m in (spec.Q, spec.R, spec.P_N))
+    PN = ca.MX.sym("P_N", nx * nx)
     J, g, res = 0, [], []
+    J_terminal = 0
     x = sym.x0
     for k in range(N):
         du = U[:, k] - Ur[:, k]
@@ -207,8 +219,9 @@ def single_shooting(spec: OcpSpec) -> Nlp:
         e = x - Xr[:, k + 1]
         W, L = (Pd, LP) if k == N - 1 else (Qd, LQ)
         J += ca.bilin(W, e, e)
+        J_terminal += ca.bilin(ca.reshape(PN, nx, nx).T if k == N - 1 else Qd, e, e) + ca.bilin(Rd, du, du)
         res.append(L @ e)
-        g.append(_keepouts(spec, x, sym.C, k + 1))
+        g.append(_keepouts(spec, x, sym, k + 1))
     w = ca.vec(U)
     nk = M * N
     u_index = np.arange(nu * N).reshape(N, nu)
@@ -216,7 +229,8 @@ def single_shooting(spec: OcpSpec) -> Nlp:
                lbx=np.tile(spec.u_min, N), ubx=np.tile(spec.u_max, N),
                lbg=np.full(nk, 1.0 + spec.margin), ubg=np.full(nk, np.inf), u_index=u_index, x_index=None,
                keepout_rows=np.arange(nk).reshape(N, M), gap_rows=None,
-               residuals=ca.Function("residuals", [w, sym.p], [ca.vertcat(*res)]))
+               residuals=ca.Function("residuals", [w, sym.p], [ca.vertcat(*res)]),
+               terminal_cost=(J_terminal, PN))
 
 
 def multiple_shooting(spec: OcpSpec) -> Nlp:
@@ -243,7 +257,7 @@ def multiple_shooting(spec: OcpSpec) -> Nlp:
             ubg.append(np.zeros(nx))
             row += nx
         else:
-            g.append(_keepouts(spec, X[k], sym.C, k))
+            g.append(_keepouts(spec, X[k], sym, k))
             lbg.append(np.full(M, 1.0 + spec.margin))
             ubg.append(np.full(M, np.inf))
             keep_rows.append(np.arange(row, row + M))
@@ -256,7 +270,7 @@ def multiple_shooting(spec: OcpSpec) -> Nlp:
     w.append(X[N])
     e = X[N] - Xr[:, N]
     J += ca.bilin(Pd, e, e)
-    g.append(_keepouts(spec, X[N], sym.C, N))
+    g.append(_keepouts(spec, X[N], sym, N))
     lbg.append(np.full(M, 1.0 + spec.margin))
     ubg.append(np.full(M, np.inf))
     keep_rows.append(np.arange(row, row + M))
