@@ -180,3 +180,61 @@ def test_two_part_mission_end_to_end(tmp_path, astrobee):
         assert f"figures/{fig}_" in report
     Scenario.from_yaml(out / "scenario.yaml")                         # the resolved scenario re-loads
     assert astrobee.payload == 0.0
+
+
+def test_paper_faithful_massless_part_keeps_the_payload_at_zero(tmp_path, astrobee):
+    """`part.mass: 0` (the paper keeps the mass properties unchanged): the part is still carried
+    (and its clearance checked) but the model's payload never changes."""
+    doc = Scenario.load().with_overrides(parts=1).to_dict()
+    doc["part"]["mass"] = 0.0
+    sc = Scenario.from_dict(doc)
+    result = AssemblyMission(sc, tmp_path, robot=astrobee, planner=straight_plan, tracker=perfect_track,
+                             progress=False).run()
+    assert result.status == "complete"
+    assert [leg.tracking["payload"] for leg in result.legs] == [0.0] * 4
+    carried = [leg.clearance["part_m"] is not None for leg in result.legs]
+    assert carried == [False, False, True, False]
+
+
+def test_controller_pool_reuses_per_payload_and_rebuilds_without_set_keepouts(monkeypatch, astrobee):
+    import ompl_lqr.control as control
+    from ompl_lqr.mission.legs import ControllerPool
+
+    built = []
+
+    class Swappable:
+        def __init__(self, keepouts):
+            self.keepouts, self.swaps = keepouts, 0
+
+        def set_keepouts(self, keepouts):
+            self.keepouts, self.swaps = keepouts, self.swaps + 1
+
+    class Plain:
+        pass
+
+    def fake_make(name, robot, dt, **options):
+        if name == "old" and "max_keepouts" in options:
+            raise TypeError("__init__() got an unexpected keyword argument 'max_keepouts'")
+        built.append((name, robot.payload, options.get("max_keepouts")))
+        return Swappable(options.get("keepouts")) if name == "new" else Plain()
+
+    monkeypatch.setattr(control, "make_controller", fake_make)
+    sc = Scenario.load()
+    keep = sc.initial_keepouts()
+    more = keep.with_part((1.0, 0.0, 0.0), sc.part.matrix(), name="part_0")
+    pool = ControllerPool(max_keepouts=11)
+    settings = sc.controller.model_copy(update={"name": "new"})
+    first, reused = pool.get(astrobee, keep, settings)
+    assert not reused and built == [("new", 0.0, 11)]
+    again, reused = pool.get(astrobee, more, settings)
+    assert reused and again is first and again.swaps == 1 and len(again.keepouts) == 2
+    try:
+        astrobee.set_payload(1.0)                     # another payload: another model, another controller
+        other, reused = pool.get(astrobee, more, settings)
+        assert not reused and other is not first
+    finally:
+        astrobee.set_payload(0.0)
+    old = sc.controller.model_copy(update={"name": "old"})
+    a, ra = pool.get(astrobee, keep, old)
+    b, rb = pool.get(astrobee, keep, old)
+    assert a is not b and not ra and not rb and built[-1] == ("old", 0.0, None)   # fallback: rebuilt per leg

@@ -20,7 +20,8 @@ printer:                   # cube keep-out; printed parts wait at `pickup` (part
 
 part:
   semi_axes: [0.1, 0.1, 0.1]   # physical part [m]
-  mass: 1.0                    # carried by the end-effector while held [kg] (robot.set_payload)
+  mass: 1.0                    # [kg] added to the end-effector while held (robot.set_payload); deliberate:
+                               # the paper keeps the mass unchanged, `mass: 0` runs that (docs/tutorial.md)
 
 robot_radius: 0.25         # the base is a ball of this radius for the planners (Astrobee flight software)
 safety_factor: 1.2         # the paper's P_obs safety factor: part semi-axes x 1.2, then grown by the ball

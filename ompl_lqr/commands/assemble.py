@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import sys
 import time
-import warnings
 from pathlib import Path
 
 
@@ -34,22 +33,28 @@ def run(args) -> int:
     quiet = getattr(args, "quiet", False)
     start = time.perf_counter()
     mission = AssemblyMission(scenario, out, seed=args.seed, progress=not (quiet or args.no_progress))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # diverging trial steers inside the planner are expected
-        result = mission.run()
+    result = mission.run()
     outputs = write_outputs(result, mission.robot, out)
     wall = time.perf_counter() - start
     for leg in result.legs:
         if leg.status == "failed":
             print(f"leg {leg.name} failed: {leg.reason}", file=sys.stderr)
     if not quiet:
-        worst = min((leg.clearance.get("min_clearance_m") for leg in result.legs
-                     if leg.clearance.get("min_clearance_m") is not None), default=None)
+        worst = _worst(result.legs, "min_clearance_m")
         errors = [leg.placement_error_m for leg in result.legs if leg.placement_error_m is not None]
         print(f"assembly {scenario.name}: {result.status}, {result.parts_placed}/{len(result.tasks)} parts placed, "
               f"{len(result.legs)} legs, mission {result.timeline.end_time:.1f} s simulated, wall {wall:.1f} s")
         if worst is not None:
-            print(f"  min clearance {worst:.3f} m; max placement error "
+            bodies = ", ".join(f"{name} {value:.3f}" for name, value in
+                               (("base", _worst(result.legs, "base_m")), ("arm", _worst(result.legs, "arm_m")),
+                                ("carried part", _worst(result.legs, "part_m"))) if value is not None)
+            print(f"  min clearance {worst:.3f} m ({bodies}); max placement error "
                   f"{max(errors) if errors else float('nan'):.4f} m (tolerance {scenario.checks.placement_tolerance:g} m)")
         print(f"  report: {out / outputs['report']}" + (f", replay: {out / outputs['replay']}" if outputs["replay"] else ""))
     return 0 if result.status == "complete" else 1
+
+
+def _worst(legs, key: str):
+    """The smallest ``clearance[key]`` over the legs (None when no leg has it)."""
+    values = [leg.clearance.get(key) for leg in legs if leg.clearance.get(key) is not None]
+    return min(values, default=None)
