@@ -156,6 +156,8 @@ def test_two_part_mission_end_to_end(tmp_path, astrobee):
             ee = astrobee.end_effector_position(flown.x[-1])
             assert np.linalg.norm(ee - targets[leg["part"]]) == pytest.approx(leg["placement_error_m"], abs=1e-9)
             retimed = Trajectory.load(out / leg["files"]["retimed"])      # the arm is held, not planned
+            place = sc.tasks(astrobee)[leg["part"]].place_state
+            assert np.linalg.norm(retimed.x[-1, :3] - place[:3]) < 0.01    # the reference ends on the goal itself
             np.testing.assert_allclose(retimed.x[:, astrobee.layout.joints], np.broadcast_to(sc.arm.grasp, (len(retimed), 2)),
                                        atol=0.02)
         if leg["kind"] in ("to_printer", "to_place"):

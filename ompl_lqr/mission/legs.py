@@ -64,6 +64,9 @@ def plan_leg(robot, scene, settings, *, seed: int, joints=None, x0=None) -> Plan
             [lay.state_names()[i] for i in lay.base_states]}
     planned = result.trajectory if result.trajectory is not None else _untimed(states, "planned", meta)
     planned.meta.update(meta, kind="planned")
+    goal = problem.goal  # the planner stops within its goal tolerance (~3 cm): end the path on the goal itself
+    if np.linalg.norm(states[-1] - goal) > 1e-9:
+        states = np.vstack([states, goal])
     out = postprocess(problem, states, rng=np.random.default_rng(seed), options=_postprocess_options(settings))
     retime = out.retiming
     if not retime.reached:
