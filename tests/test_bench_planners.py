@@ -74,3 +74,10 @@ def test_summarise_counts_only_exact_runs():
     row = summarise(recs, {})["a"]
     assert row["success_rate"] == 1 / 3
     assert row["median_lqr_cost"] == 3.0 and row["median_first_solution_times"] == 0.2
+
+
+def test_summarise_counts_runs_stopped_early():
+    recs = [RunRecord("e", "a", 0, True, True, np.zeros((2, 2)), 10.0, 0.2, {"lqr_cost": 3.0}),
+            RunRecord("e", "a", 1, False, False, None, 0.01, None, ended_early=True)]
+    row = summarise(recs, {})["a"]
+    assert row["ended_early"] == 1 and row["success_rate"] == 0.5

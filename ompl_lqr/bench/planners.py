@@ -30,6 +30,7 @@ from ..atomic import atomic_path, write_json
 
 log = logging.getLogger(__name__)
 
+MAX_MEM_MB = 4096.0   # ot.Request maxMem: past it the Benchmark stops every further run at once
 DEFAULT_PLANNERS = ("lqr_rrtstar", "rrtstar", "rrtstar_lqr", "informed_rrtstar", "bitstar", "rrtconnect")
 
 
@@ -46,6 +47,7 @@ class RunRecord:
     time: float
     first_solution_time: float | None
     post: dict = field(default_factory=dict)
+    ended_early: bool = False     # unsolved and stopped long before max_time (the Benchmark's memory cap)
 
 
 def guard_solve(planner) -> None:
@@ -79,6 +81,7 @@ class PlannerExperiment:
         self.records: list[RunRecord] = []
         self._runs: dict[str, int] = {}
         self._t0 = 0.0
+        self.max_time = math.inf
         ss = problem.ss
         ss.clear()
         ss.setOptimizationObjective(registry.make_objective(planners[0], problem.si, problem.space))
@@ -117,12 +120,22 @@ class PlannerExperiment:
         first = None
         if hasattr(planner, "progress"):
             first = planner.progress().get("first_solution_time")
-        self.records.append(RunRecord(self.name, name, k, states is not None, exact, states, elapsed, first))
+        early = not exact and elapsed < 0.5 * self.max_time
+        if early:
+            import resource
+
+            rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+            log.warning("%s run %d stopped after %.3f s without an exact solution: the Benchmark's memory cap "
+                        "(maxMem %.0f MB; peak RSS %.0f MB) was probably hit — stock planners with the Python "
+                        "LQR objective grow the process by ~0.1-0.3 GB per 10 s run", name, k, elapsed, MAX_MEM_MB, rss)
+        self.records.append(RunRecord(self.name, name, k, states is not None, exact, states, elapsed, first,
+                                      ended_early=early))
 
     def run(self, max_time: float, runs: int, log_path: Path) -> Path:
         from ompl import tools as ot
 
-        req = ot.Request(maxTime=float(max_time), maxMem=4096.0, runCount=int(runs), timeBetweenUpdates=0.05,
+        self.max_time = float(max_time)
+        req = ot.Request(maxTime=float(max_time), maxMem=MAX_MEM_MB, runCount=int(runs), timeBetweenUpdates=0.05,
                          displayProgress=False, saveConsoleOutput=False, simplify=False)
         try:
             self.bench.benchmark(req)
@@ -248,6 +261,7 @@ def summarise(records: list[RunRecord], db_first: dict) -> dict:
                                            "settling_time": [], "min_clearance": [], "smoothing_length_gain": []})
         row["runs"] += 1
         row["exact"] += int(r.exact)
+        row["ended_early"] = row.get("ended_early", 0) + int(r.ended_early)
         row["first_solution_times"].append(first if (r.exact and first is not None) else math.inf)
         for key in ("lqr_cost", "control_effort", "settling_time", "min_clearance", "smoothing_length_gain"):
             if r.exact and key in r.post:
