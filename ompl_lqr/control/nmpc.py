@@ -56,10 +56,12 @@ VARIANTS = {
     "nmpc-ipopt": ("ss", "ipopt"),
     "nmpc-ms": ("ms", "sqp"),
     "nmpc-rti": ("ms", "rti"),
+    "nmpc-rti-sqpmethod": ("ms", "rti-sqpmethod"),
     "nmpc-ms-ipopt": ("ms", "ipopt"),
     "nmpc-ms-fatrop": ("ms", "fatrop"),
 }
-DEFAULT_TOL = {"alpaqa": 1e-2, "alpaqa-plugin": 1e-3, "ipopt": 1e-6, "sqp": 1e-6, "rti": 1e-6, "fatrop": 1e-6}
+DEFAULT_TOL = {"alpaqa": 1e-2, "alpaqa-plugin": 1e-3, "ipopt": 1e-6, "sqp": 1e-4, "rti": 1e-6,
+               "rti-sqpmethod": 1e-6, "fatrop": 1e-6}
 # Padding obstacles (set_keepouts with fewer keep-outs than slots): a sphere of radius DUMMY_RADIUS
 # whose centre sits 2 radii from the measured position at every step, so h = (p-c)'P(p-c) stays
 # ~4 >= 1 over the horizon with a gradient of ~4 / DUMMY_RADIUS: inactive and harmless to scaling.
@@ -185,9 +187,10 @@ def solver_options(solver: str, problem: Nlp, *, tol: float, max_iter: int | Non
         return "fatrop", {**_QUIET, "structure_detection": "auto", "debug": False,
                           "equality": [bool(e) for e in (problem.lbg == problem.ubg)],
                           "fatrop.print_level": 0, "fatrop.tol": tol, "fatrop.max_iter": max_iter or 200}
-    if solver in ("sqp", "rti"):
-        rti = solver == "rti"
-        hpipm = {"iter_max": 20, "mode": "speed"} if rti else {"iter_max": 100, "mode": "robust"}
+    if solver in ("sqp", "rti", "rti-sqpmethod"):
+        rti = solver != "sqp"
+        # SQP: speed mode and tol 1e-4 measured 25 % faster than robust / 1e-6, inputs within 1e-6
+        hpipm = {"iter_max": 20, "mode": "speed"} if rti else {"iter_max": 100, "mode": "speed"}
         opts = {**_QUIET, "qpsol": "hpipm", "qpsol_options": {"hpipm": hpipm, "error_on_fail": False},
                 "hess_lag": gauss_newton_hessian(problem), "tol_pr": tol, "tol_du": tol,
                 "max_iter": 1 if rti else (max_iter or 50),
@@ -223,7 +226,7 @@ class NonlinearMPC(Controller):
         self.solver = solver or default_solver
         if self.formulation not in ("ss", "ms"):
             raise InputError("formulation", self.formulation, "expected 'ss' (single) or 'ms' (multiple shooting)")
-        if self.solver in ("sqp", "rti", "fatrop") and self.formulation != "ms":
+        if self.solver in ("sqp", "rti", "rti-sqpmethod", "fatrop") and self.formulation != "ms":
             raise InputError("solver", self.solver, "HPIPM / fatrop need the multiple-shooting formulation")
         if int(horizon) < 1:
             raise InputError("horizon", horizon, "the prediction horizon must be >= 1 step")
@@ -254,7 +257,7 @@ class NonlinearMPC(Controller):
         self.F, self.compiled = step_function(system, self.dt, step=step, dynamics=dynamics,
                                               compiled=False if self.solver == "alpaqa" else compiled,
                                               cache_dir=cache_dir,
-                                              order=1 if self.solver in ("sqp", "rti", "fatrop") or
+                                              order=1 if self.solver in ("sqp", "rti", "rti-sqpmethod", "fatrop") or
                                               (self.solver == "ipopt" and self.formulation == "ms") else 2)
         if self.solver == "alpaqa":
             self.compiled = True        # alpaqa compiles the whole problem (cost, constraints, gradients)
@@ -301,6 +304,14 @@ class NonlinearMPC(Controller):
         nlp = single_shooting(spec) if self.formulation == "ss" else multiple_shooting(spec)
         if self.solver == "alpaqa":
             return self._build_panoc(nlp, QN)
+        if self.solver == "rti":
+            from .rti import RtiSolver
+
+            hpipm = self.extra_options.get("qpsol_options", {}).get("hpipm")
+            # (compiling the whole linearisation from the SX step, RtiSolver(compile_from=...), is
+            # not used for the robot: 29 MB of C, gcc -O1 did not finish in 10 min)
+            S = RtiSolver(nlp, hpipm)
+            return nlp, S, nlp.shift_variables(), nlp.shift_constraints()
         plugin, opts = solver_options(self.solver, nlp, tol=self.tol, max_iter=self.max_iter,
                                       max_time=self.max_time)
         opts = _merge(opts, self.extra_options)
@@ -452,7 +463,7 @@ class NonlinearMPC(Controller):
             violation = np.inf
         converged = bool(stats.get("success", False))
         usable = np.isfinite(violation) and not any(word in status_text.lower() for word in ("infeas", "fail"))
-        if self.solver == "rti":
+        if self.solver in ("rti", "rti-sqpmethod"):
             # one SQP iteration never "converges": its iterate is the answer, the gaps close over
             # the next steps (they are reported in constraints["max_gap"])
             accepted = usable

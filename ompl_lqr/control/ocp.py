@@ -233,8 +233,9 @@ def single_shooting(spec: OcpSpec) -> Nlp:
                terminal_cost=(J_terminal, PN))
 
 
-def multiple_shooting(spec: OcpSpec) -> Nlp:
-    """States and inputs as variables, stage-by-stage ordering (module doc)."""
+def multiple_shooting(spec: OcpSpec, mapped: bool = False) -> Nlp:
+    """States and inputs as variables, stage-by-stage ordering (module doc). ``mapped``: the N steps
+    as one ``Function.map`` call (same values; measured no faster in bench-mpc, so off)."""
     nx, nu, N, M = spec.nx, spec.nu, spec.N, spec.n_obstacles
     sym = _Symbols(spec)
     Xr, Ur = sym.Xr, sym.Ur
@@ -244,9 +245,12 @@ def multiple_shooting(spec: OcpSpec) -> Nlp:
     w, g, lbg, ubg = [], [], [], []
     gap_rows, keep_rows = [], []
     row, J = 0, 0
+    # one mapped call of the step for the whole horizon: its Jacobian is one mapped jac_F call
+    # instead of N separate nodes (CasADi's per-node bookkeeping dominated the constraint Jacobian)
+    X_next = spec.step.map(N)(ca.horzcat(*X[:N]), ca.horzcat(*U)) if mapped else None
     for k in range(N):
         w += [X[k], U[k]]
-        g.append(X[k + 1] - spec.step(X[k], U[k]))
+        g.append(X[k + 1] - (X_next[:, k] if mapped else spec.step(X[k], U[k])))
         lbg.append(np.zeros(nx))
         ubg.append(np.zeros(nx))
         gap_rows.append(np.arange(row, row + nx))
