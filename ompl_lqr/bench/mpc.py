@@ -41,11 +41,11 @@ CONTROLLERS = {
 }
 DESCRIPTIONS = {
     "ipopt-ss": "CasADi + ipopt, single shooting, exact Hessian, interpreted model (baseline)",
-    "panoc-ss": "PANOC + ALM (alpaqa plugin), single shooting (the paper's)",
+    "panoc-ss": "PANOC + ALM (alpaqa package, compiled problem, scaled inputs), single shooting (the paper's)",
     "sqp-hpipm-ms": "sqpmethod + HPIPM, multiple shooting, Gauss-Newton",
-    "rti": "SQP real-time iteration (1 QP/step), HPIPM",
-    "ltv-mpc": "linear time-varying MPC, OSQP",
-    "lqr": "time-varying LQR tracking (no keep-outs)",
+    "rti": "real-time iteration (1 linearisation + 1 HPIPM QP per step)",
+    "ltv-mpc": "linear time-varying MPC, OSQP, soft (L1) linearised keep-outs",
+    "lqr": "time-varying LQR tracking: unconstrained (no keep-outs), its violations reported as flown",
 }
 
 DT = 0.1

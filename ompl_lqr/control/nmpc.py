@@ -5,11 +5,16 @@ Registered controllers (``make_controller(name, robot, **settings)``):
 =================  ==================  ==========================================================
 name               formulation         solver
 =================  ==================  ==========================================================
-``nmpc``           single shooting     PANOC + augmented Lagrangian (CasADi's ``alpaqa`` plugin):
-                                       box -> the set U PANOC projects on, keep-outs -> ALM (F1 in C)
+``nmpc``           single shooting     PANOC + augmented Lagrangian on the ``alpaqa`` package's compiled
+                                       problem (:mod:`.panoc`): box -> the set U PANOC projects on,
+                                       keep-outs -> ALM (F1 in C); inputs scaled by the Gauss-Newton
+                                       Hessian's diagonal
+``nmpc-alpaqa-plugin`` single shooting  the same through CasADi's ``alpaqa`` plugin (slower; the
+                                       fallback without a compiler or with ``compiled=False``)
 ``nmpc-ipopt``     single shooting     ipopt, exact Hessian (the uncompiled baseline of bench-mpc)
 ``nmpc-ms``        multiple shooting   sqpmethod + HPIPM, constant Gauss-Newton Hessian
-``nmpc-rti``       multiple shooting   one SQP iteration per step (real-time iteration), HPIPM speed
+``nmpc-rti``       multiple shooting   one Gauss-Newton step per control step by hand (:mod:`.rti`), HPIPM
+``nmpc-rti-sqpmethod`` multiple shooting the same through sqpmethod (max_iter 1)
 ``nmpc-ms-ipopt``  multiple shooting   ipopt with the Gauss-Newton Hessian
 ``nmpc-ms-fatrop`` multiple shooting   fatrop (structure detection)
 =================  ==================  ==========================================================
@@ -22,6 +27,7 @@ that are not robots) or ``dynamics`` (a CasADi Function (x, u) -> x_dot, RK4 is 
 ``joint_setpoint`` (arm joint targets tracked in the same problem: pi/4 to grasp, 0 to retract;
 default: the reference's joint rows), ``tol``, ``max_time`` [s] (a step that takes longer is
 a "timeout"), ``max_iter``, ``solver_options`` (dict merged into the CasADi options),
+``max_keepouts`` (keep-out slots for :meth:`NonlinearMPC.set_keepouts`),
 ``keepout_margin`` (0.01: keep-outs enforced as (p-c)'P(p-c) >= 1.01, so solver tolerances
 never let the plant touch an ellipsoid), ``accept_inexact`` (True: an iterate that stopped at the iteration limit but meets the constraints
 to ``feasibility_tol`` is used and flagged "inexact").
