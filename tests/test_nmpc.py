@@ -288,3 +288,19 @@ def test_direct_rti_equals_sqpmethod_rti(plant, reference):
     assert all(set(log.status) == {"ok"} for log in logs)
     np.testing.assert_allclose(logs[0].u, logs[1].u, atol=1e-7)
     assert logs[0].keepout_margin.min() >= 0.0
+
+
+def test_failed_alpaqa_compile_falls_back_to_the_plugin(plant, reference, monkeypatch):
+    from ompl_lqr.control import panoc
+
+    def broken(*args, **kwargs):
+        raise OSError("cmake: not found")
+
+    monkeypatch.setattr(panoc, "compile_problem", broken)
+    monkeypatch.setattr("ompl_lqr.control.nmpc._alpaqa_usable", lambda compiled: True)
+    ctrl = controller("nmpc", plant, compiled="auto")
+    assert ctrl.solver == "alpaqa"
+    ctrl.reset(reference, np.zeros(6))
+    assert ctrl.solver == "alpaqa-plugin"
+    u, info = ctrl.step(0.0, np.zeros(6))
+    assert info.status == "ok" and np.all(np.isfinite(u))

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import copy
 import logging
+import subprocess
 import time
 
 import casadi as ca
@@ -309,7 +310,13 @@ class NonlinearMPC(Controller):
                        self.keepout_margin)
         nlp = single_shooting(spec) if self.formulation == "ss" else multiple_shooting(spec)
         if self.solver == "alpaqa":
-            return self._build_panoc(nlp, QN)
+            try:
+                return self._build_panoc(nlp, QN)
+            except (OSError, RuntimeError, subprocess.CalledProcessError) as exc:
+                # no CMake/Ninja, a failed build, a broken cache: the plugin solves the same problem
+                log.warning("%s: compiling the alpaqa problem failed (%s): using CasADi's alpaqa plugin",
+                            self.name, str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__)
+                self.solver = "alpaqa-plugin"      # (with the interpreted step: slower, still correct)
         if self.solver == "rti":
             from .rti import RtiSolver
 
