@@ -155,7 +155,7 @@ def compile_problem(nlp: Nlp, *, cache_dir=None, name: str = "nmpc_panoc"):
             .with_name(name))
     folder = alpaqa_cache_dir(cache_dir)
     start = time.perf_counter()
-    with _env("ALPAQA_CACHE_DIR", str(folder)), contextlib.redirect_stdout(io.StringIO()):
+    with _env("ALPAQA_CACHE_DIR", str(folder)), _quiet_stdout():
         log.info("alpaqa: compiling or loading %s in %s (a first compile takes seconds)", name, folder)
         problem = desc.compile(sym=ca.MX.sym)
     log.info("alpaqa: %s ready in %.2f s", name, time.perf_counter() - start)
@@ -166,6 +166,28 @@ def alpaqa_cache_dir(cache_dir=None) -> Path:
     from ..model import codegen
 
     return Path(cache_dir) / "alpaqa" if cache_dir is not None else codegen.cache_root() / "alpaqa"
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """CMake / Ninja progress (child processes writing to fd 1) and alpaqa's "-- Loading" print
+    go to a temporary file instead of the user's terminal; it is logged at debug level."""
+    import sys
+    import tempfile
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile(mode="w+") as sink:
+        os.dup2(sink.fileno(), 1)
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):
+                yield
+        finally:
+            sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
+            sink.seek(0)
+            log.debug("alpaqa build output:\n%s", sink.read()[-4000:])
 
 
 @contextlib.contextmanager
