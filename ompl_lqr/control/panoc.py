@@ -156,7 +156,7 @@ def compile_problem(nlp: Nlp, *, cache_dir=None, name: str = "nmpc_panoc"):
     folder = alpaqa_cache_dir(cache_dir)
     start = time.perf_counter()
     with _env("ALPAQA_CACHE_DIR", str(folder)), _quiet_stdout():
-        log.info("alpaqa: compiling or loading %s in %s (a first compile takes seconds)", name, folder)
+        log.info("alpaqa: compiling or loading %s in %s (a first compile: ~40 s for the Astrobee + arm, seconds for small models)", name, folder)
         problem = desc.compile(sym=ca.MX.sym)
     log.info("alpaqa: %s ready in %.2f s", name, time.perf_counter() - start)
     return problem
