@@ -36,7 +36,7 @@ def test_bench_tiny_run_writes_database(tmp_path):
     row = s["scenes"]["small_test"]["rrtconnect"]
     assert row["success_rate"] == 1.0 and row["median_lqr_cost"] > 0 and row["median_control_effort"] > 0
     assert (out / "small_test_benchmark.png").is_file()
-    assert (out / "small_test-lqr.log").is_file() and (out / "small_test-path_length.log").is_file()
+    assert (out / "small_test-lqr-lqr_rrtstar.log").is_file() and (out / "small_test-path_length-rrtconnect.log").is_file()
 
 
 def test_guarded_python_planner_crash_is_a_status(tmp_path):

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path, write_json
+from ..errors import OmplLqrError
 
 log = logging.getLogger(__name__)
 
@@ -275,9 +276,53 @@ def summarise(records: list[RunRecord], db_first: dict) -> dict:
     return table
 
 
+def _run_experiment(spec, objective: str, names: list[str], seed: int, max_time: float, runs: int,
+                    log_path: Path) -> list[RunRecord]:
+    """One Benchmark experiment on a freshly built problem; its records (paths included)."""
+    from ..commands.plan import load_scene
+    from ..planning.problem import PlanningProblem
+
+    scene = load_scene(spec)
+    exp = PlannerExperiment(PlanningProblem.from_scene(scene), scene.name, objective, names, seed)
+    exp.run(max_time, runs, log_path)
+    return exp.records
+
+
+def _child(conn, *args) -> None:
+    try:
+        conn.send(("ok", _run_experiment(*args)))
+    except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises it
+        conn.send(("error", repr(exc)))
+    finally:
+        conn.close()
+
+
+def run_isolated(*args) -> list[RunRecord]:
+    """:func:`_run_experiment` in a forked child process: stock planners calling the Python LQR
+    objective grow the process by ~0.1-0.3 GB per 10 s run (binding-side), and past the Benchmark's
+    ``maxMem`` every later run would stop at once; a child per planner returns that memory."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child, args=(child, *args))
+    proc.start()
+    child.close()
+    try:
+        status, payload = parent.recv()
+    except EOFError:
+        status, payload = "error", "the benchmark child process died without a result"
+    proc.join()
+    if status != "ok":
+        raise OmplLqrError(f"benchmark experiment {args[1]} {args[2]} failed: {payload}")
+    return payload
+
+
 def run_benchmark(scenes: list[str], planners: list[str], max_time: float, runs: int, out: Path, seed: int,
-                  smoother: str = "shortcut") -> dict:
-    """The whole benchmark (module doc); returns {scene: summary table}; writes into ``out``."""
+                  smoother: str = "shortcut", isolate: bool = True) -> dict:
+    """The whole benchmark (module doc); returns {scene: summary table}; writes into ``out``.
+    ``isolate``: every planner configuration runs in its own child process (:func:`run_isolated`;
+    each starts from the same OMPL RNG state), logs ``<scene>-<objective>-<planner>.log``."""
     from ..commands.plan import load_scene
     from ..planning.problem import PlanningProblem
     from ..viz.planning_plots import plot_benchmark
@@ -289,13 +334,16 @@ def run_benchmark(scenes: list[str], planners: list[str], max_time: float, runs:
     per_scene: dict = {}
     for spec in scenes:
         scene = load_scene(spec)
-        problem = PlanningProblem.from_scene(scene)
         records: list[RunRecord] = []
         for objective, names in group_by_objective(planners).items():
-            exp = PlannerExperiment(problem, scene.name, objective, names, seed)
-            logs.append(exp.run(max_time, runs, out / f"{exp.name}.log"))
-            records.extend(exp.records)
-        per_scene[scene.name] = (problem, records)
+            groups = [[n] for n in names] if isolate else [names]
+            for group in groups:
+                stem = f"{scene.name}-{objective}" + (f"-{group[0]}" if isolate else "")
+                log_path = out / f"{stem}.log"
+                args = (spec, objective, group, seed, max_time, runs, log_path)
+                records.extend(run_isolated(*args) if isolate else _run_experiment(*args))
+                logs.append(log_path)
+        per_scene[scene.name] = (PlanningProblem.from_scene(scene), records)
     db = build_database(out / "benchmark.db", logs)
     db_first = first_solution_times_from_db(db)
     grid = np.linspace(0.0, max_time, 101)
