@@ -304,3 +304,134 @@ def test_failed_alpaqa_compile_falls_back_to_the_plugin(plant, reference, monkey
     assert ctrl.solver == "alpaqa-plugin"
     u, info = ctrl.step(0.0, np.zeros(6))
     assert info.status == "ok" and np.all(np.isfinite(u))
+
+
+# ---------------------------------------------------------------------------- payload as a parameter
+def massive_dynamics() -> ca.Function:
+    """The drag point mass carrying a payload m [kg] on a 1 kg body: p'' = u / (1 + m) - c |v| v."""
+    x, u, m = ca.SX.sym("x", 6), ca.SX.sym("u", 3), ca.SX.sym("m")
+    v = x[3:]
+    return ca.Function("f", [x, u, m], [ca.vertcat(v, u / (1 + m) - DRAG * ca.sqrt(ca.sumsqr(v) + 1e-4) * v)])
+
+
+def baked(mass: float) -> ca.Function:
+    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 3)
+    return ca.Function("f", [x, u], [massive_dynamics()(x, u, mass)])
+
+
+@pytest.mark.compiler
+def test_payload_parameter_matches_baked_in_payload_without_recompiling(plant, reference, alpaqa_cache):
+    """One compiled PANOC problem with the payload a parameter: the same optimal inputs as a problem
+    with the mass built in, for two payloads, and switching keeps the compiled problem and solver."""
+    x0 = np.r_[0.55, 0.0, 0.0, 0.4, 0.0, 0.0]
+    tight = dict(compiled="auto", cache_dir=alpaqa_cache, tol=1e-9,
+                 solver_options={"panoc": {"max_iter": 3000}, "alm": {"max_iter": 50}})
+    shared = controller("nmpc", plant, dynamics=massive_dynamics(), **tight)
+    assert shared.payload_is_parameter and shared.solver == "alpaqa"
+    problems = set()
+    for mass in (0.0, 1.0):
+        shared.set_payload(mass)
+        shared.reset(reference, x0)
+        problems.add(id(shared.S.problem))
+        got = shared.solve(1.4, x0)
+        fixed = controller("nmpc", plant, dynamics=baked(mass), **tight)
+        assert not fixed.payload_is_parameter
+        fixed.reset(reference, x0)
+        np.testing.assert_allclose(got, fixed.solve(1.4, x0), atol=1e-6)
+        if mass == 0.0:
+            light = got
+    assert len(problems) == 1 and shared._panoc is not None            # one compiled problem, reused
+    assert np.abs(got - light).max() > 1e-3                             # the payload mattered
+    with pytest.raises(InputError, match="payload"):
+        shared.set_payload(-1.0)
+    with pytest.raises(InputError, match="payload"):
+        controller("nmpc-ms", plant).set_payload(1.0)
+
+
+def test_payload_step_matches_the_baked_in_model(astrobee, rng):
+    """The robot's (x, u, payload) RK4 step (the PANOC problem's) equals SymbolicModel.with_payload's
+    RK4 step, and the single-shooting cost and keep-outs agree for two payloads (no compile)."""
+    from ompl_lqr.control.nmpc import fix_theta, payload_step
+    from ompl_lqr.model.symbolic import SymbolicModel
+
+    F = payload_step(astrobee, 0.1)
+    sym = SymbolicModel.from_robot(astrobee)
+    N, nx, nu = 3, astrobee.nx, astrobee.nu
+    shapes = np.eye(3)[None] / 0.3 ** 2
+    kw = dict(Q=np.eye(nx), R=0.1 * np.eye(nu), P_N=2 * np.eye(nx), u_min=-np.ones(nu), u_max=np.ones(nu),
+              shapes=shapes)
+    shared = single_shooting(OcpSpec(F, N, **kw))
+    fun = ca.Function("fg", [shared.nlp["x"], shared.nlp["p"]], [shared.nlp["f"], shared.nlp["g"]])
+    x0 = astrobee.hover_state([0.1, 0.2, 0.3], [0.1, -0.1, 0.2], [0.3, 0.4])
+    U = rng.normal(scale=0.3, size=N * nu)
+    Xr, Ur, C = rng.normal(size=(N + 1, nx)), rng.normal(size=(N, nu)), rng.normal(size=(N, 1, 3))
+    for mass in (0.0, 1.0):
+        step = sym.with_payload(mass).rk4(0.1)
+        np.testing.assert_allclose(np.asarray(F(x0, U[:nu], mass)).ravel(), np.asarray(step(x0, U[:nu])).ravel(),
+                                   atol=1e-12)
+        np.testing.assert_allclose(np.asarray(fix_theta(F, mass)(x0, U[:nu])).ravel(),
+                                   np.asarray(step(x0, U[:nu])).ravel(), atol=1e-12)
+        bake = single_shooting(OcpSpec(step, N, **kw))
+        ref = ca.Function("fg", [bake.nlp["x"], bake.nlp["p"]], [bake.nlp["f"], bake.nlp["g"]])
+        got = fun(U, shared.spec.parameter(x0, Xr, Ur, C, theta=[mass]))
+        want = ref(U, bake.spec.parameter(x0, Xr, Ur, C))
+        for a, b in zip(got, want):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10, atol=1e-10)
+    with pytest.raises(InputError, match="theta"):
+        shared.spec.parameter(x0, Xr, Ur, C)                          # the payload is not optional
+
+
+def test_weights_are_parameters_of_the_panoc_cost(plant):
+    """The symbolic-weight cost of the single-shooting problem (the one alpaqa compiles) equals the
+    cost with the weights built in: new weights need no new compiled problem."""
+    rng = np.random.default_rng(4)
+    F = rk4_function(drag_dynamics(), 0.1)
+    N = 4
+    for scale in (1.0, 7.0):
+        Q, R = scale * np.diag([1, 2, 3, 0.1, 0.2, 0.3]), np.diag([0.5, 1.0, 2.0]) / scale
+        P_N = rng.normal(size=(6, 6))
+        P_N = P_N @ P_N.T
+        nlp = single_shooting(OcpSpec(F, N, Q, R, P_N, -np.ones(3), np.ones(3)))
+        f, weights = nlp.terminal_cost
+        fun = ca.Function("J", [nlp.nlp["x"], nlp.nlp["p"], weights], [f, nlp.nlp["f"]])
+        p = nlp.spec.parameter(rng.normal(size=6), rng.normal(size=(N + 1, 6)), rng.normal(size=(N, 3)),
+                               np.zeros((N, 0, 3)))
+        symbolic, built_in = fun(rng.normal(size=3 * N), p, nlp.spec.weight_vector())
+        assert float(symbolic) == pytest.approx(float(built_in), rel=1e-12)
+
+
+def test_controller_pool_shares_a_payload_parameter_controller(monkeypatch, astrobee):
+    """ControllerPool builds one controller for every payload when its payload is a parameter
+    (it reads robot.payload at reset), and one per payload otherwise."""
+    import ompl_lqr.control as control
+    from ompl_lqr.mission.legs import ControllerPool
+    from ompl_lqr.mission.scenario import Scenario
+
+    built = []
+
+    class Fake:
+        def __init__(self, shared):
+            self.payload_is_parameter = shared
+
+        def set_keepouts(self, keepouts):
+            pass
+
+    def fake_make(name, robot, dt, **options):
+        built.append((name, robot.payload))
+        return Fake(name == "shared")
+
+    monkeypatch.setattr(control, "make_controller", fake_make)
+    sc = Scenario.load()
+    keep = sc.initial_keepouts()
+    pool = ControllerPool(max_keepouts=3)
+    try:
+        for name in ("shared", "baked"):
+            settings = sc.controller.model_copy(update={"name": name})
+            astrobee.set_payload(0.0)
+            light, _ = pool.get(astrobee, keep, settings)
+            astrobee.set_payload(1.0)
+            heavy, reused = pool.get(astrobee, keep, settings)
+            assert (heavy is light) == reused == (name == "shared")
+    finally:
+        astrobee.set_payload(0.0)
+    assert built == [("shared", 0.0), ("baked", 0.0), ("baked", 1.0)]

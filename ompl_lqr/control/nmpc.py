@@ -77,14 +77,31 @@ DUMMY_RADIUS = 100.0
 
 # ---------------------------------------------------------------------------- the step Function
 def rk4_function(dynamics: ca.Function, h: float) -> ca.Function:
-    """One RK4 step of length ``h`` of a continuous CasADi Function (x, u) -> x_dot."""
+    """One RK4 step of length ``h`` of a continuous CasADi Function (x, u) -> x_dot, or of
+    (x, u, theta) -> x_dot with model parameters theta (then the step is (x, u, theta) -> x_next)."""
     nx, nu = dynamics.size1_in(0), dynamics.size1_in(1)
     x, u = ca.MX.sym("x", nx), ca.MX.sym("u", nu)
-    k1 = dynamics(x, u)
-    k2 = dynamics(x + h / 2 * k1, u)
-    k3 = dynamics(x + h / 2 * k2, u)
-    k4 = dynamics(x + h * k3, u)
-    return ca.Function("F", [x, u], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)], ["x", "u"], ["xnext"])
+    theta = [ca.MX.sym("theta", dynamics.size1_in(2))] if dynamics.n_in() == 3 else []
+    k1 = dynamics(x, u, *theta)
+    k2 = dynamics(x + h / 2 * k1, u, *theta)
+    k3 = dynamics(x + h / 2 * k2, u, *theta)
+    k4 = dynamics(x + h * k3, u, *theta)
+    return ca.Function("F", [x, u, *theta], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+                       ["x", "u", "theta"][:2 + len(theta)], ["xnext"])
+
+
+def payload_step(system, dt: float) -> ca.Function:
+    """The robot's RK4 step (x, u, payload) -> x_next (SX) with the end-effector payload [kg] an
+    input (:attr:`~ompl_lqr.model.symbolic.SymbolicModel.f_payload`): one compiled problem for every payload."""
+    from ..model.symbolic import SymbolicModel
+
+    return rk4_function(SymbolicModel.from_robot(system).f_payload, dt).expand()
+
+
+def fix_theta(step: ca.Function, theta) -> ca.Function:
+    """The step (x, u) -> x_next of a step (x, u, theta) at the value ``theta`` (SX)."""
+    x, u = ca.SX.sym("x", step.size1_in(0)), ca.SX.sym("u", step.size1_in(1))
+    return ca.Function("F", [x, u], [step(x, u, ca.DM(np.atleast_1d(theta)))], ["x", "u"], ["xnext"])
 
 
 def derivative_functions(step: ca.Function, jacobians: ca.Function | None = None,
@@ -261,38 +278,71 @@ class NonlinearMPC(Controller):
         self._panoc = None
         if self.solver in ("alpaqa", "alpaqa-plugin") and self.formulation != "ss":
             raise InputError("solver", self.solver, "PANOC takes the single-shooting formulation")
-        self.F, self.compiled = step_function(system, self.dt, step=step, dynamics=dynamics,
-                                              compiled=False if self.solver == "alpaqa" else compiled,
-                                              cache_dir=cache_dir,
-                                              order=1 if self.solver in ("sqp", "rti", "rti-sqpmethod", "fatrop") or
-                                              (self.solver == "ipopt" and self.formulation == "ms") else 2)
+        # alpaqa on a robot (or on a given step / dynamics (x, u, payload)): the payload is an input
+        # of the step and a parameter of the one compiled problem (reset() reads robot.payload);
+        # every other solver has it baked into its step
+        given = step if step is not None else dynamics
+        with_theta = isinstance(given, ca.Function) and given.n_in() == 3
+        self.payload_is_parameter = ((with_theta and self.solver in ("alpaqa", "alpaqa-plugin"))
+                                     or (self.solver == "alpaqa" and given is None and hasattr(system, "pin_model")))
+        if with_theta and not self.payload_is_parameter:
+            raise InputError("dynamics" if step is None else "step", given,
+                             f"a (x, u, payload) Function needs a PANOC solver (nmpc), not {self.solver}")
+        self.payload = float(getattr(system, "payload", 0.0))
+        self._F_theta = None
+        if self.payload_is_parameter:
+            if step is not None:
+                self._F_theta = step
+            elif dynamics is not None:
+                self._F_theta = rk4_function(dynamics, self.dt).expand()
+            else:
+                self._F_theta = payload_step(system, self.dt)
+            F = fix_theta(self._F_theta, self.payload)
+        else:
+            F, self.compiled = step_function(system, self.dt, step=step, dynamics=dynamics,
+                                             compiled=False if self.solver == "alpaqa" else compiled,
+                                             cache_dir=cache_dir,
+                                             order=1 if self.solver in ("sqp", "rti", "rti-sqpmethod", "fatrop") or
+                                             (self.solver == "ipopt" and self.formulation == "ms") else 2)
         if self.solver == "alpaqa":
             self.compiled = True        # alpaqa compiles the whole problem (cost, constraints, gradients)
-        if (self.F.size1_in(0), self.F.size1_in(1)) != (self.problem.nx, self.problem.nu):
-            raise ModelError(f"step Function is ({self.F.size1_in(0)}, {self.F.size1_in(1)}), the system "
+        if (F.size1_in(0), F.size1_in(1)) != (self.problem.nx, self.problem.nu):
+            raise ModelError(f"step Function is ({F.size1_in(0)}, {F.size1_in(1)}), the system "
                              f"({self.problem.nx}, {self.problem.nu})")
-        x, u = ca.MX.sym("x", self.problem.nx), ca.MX.sym("u", self.problem.nu)
-        y = self.F(x, u)
-        self._jac = ca.Function("F_AB", [x, u], [ca.jacobian(y, x), ca.jacobian(y, u)])
+        self._set_step(F)
         self._solvers: dict[bytes, tuple] = {}
         self.nlp: Nlp | None = None
 
+    def _set_step(self, F: ca.Function) -> None:
+        """The step (x, u) -> x_next at the current payload (predictions, LQR) and its Jacobians."""
+        self.F = F
+        x, u = ca.MX.sym("x", self.problem.nx), ca.MX.sym("u", self.problem.nu)
+        y = F(x, u)
+        self._jac = ca.Function("F_AB", [x, u], [ca.jacobian(y, x), ca.jacobian(y, u)])
+
+    def set_payload(self, mass: float) -> None:
+        """Fly with ``mass`` kg at the end-effector from the next :meth:`reset` on (no rebuild: the
+        payload is a parameter of the compiled problem). Only when :attr:`payload_is_parameter`."""
+        if not self.payload_is_parameter:
+            raise InputError("payload", mass, f"{self.name} ({self.solver}) has the payload built into its "
+                             "model: build a controller for the new payload")
+        mass = float(mass)
+        if not (np.isfinite(mass) and mass >= 0):
+            raise InputError("payload", mass, "must be a finite mass >= 0 kg")
+        if mass != self.payload:
+            self.payload = mass
+            self._set_step(fix_theta(self._F_theta, mass))
+
     # ------------------------------------------------------------------ set-up per reference
     def reset(self, reference, x0) -> None:
+        """Set up for ``reference`` (a payload-parameter controller reads ``robot.payload`` here)."""
         check_timed(reference)
+        if self.payload_is_parameter and hasattr(self.system, "payload"):
+            self.set_payload(self.system.payload)
         if hasattr(self.system, "layout"):
             reference = full_state_reference(reference, self.system, self.joint_setpoint)
         self.grid = sample_on_grid(reference, self.dt, tail=self.N)
-        x_end, u_end = self.grid.xs[-1], self.grid.us[-1]
-        A, B = (np.asarray(m) for m in self._jac(x_end, u_end))
-        W = self.problem.weights
-        # cost x'Qx + u'Ru = 2 x (1/2 x'Qx + ...): dlqr's S is the terminal weight on the same scale
-        self.lqr = dlqr(A, B, W.Q, W.R)
-        QN = W.QN if W.QN is not None else self.lqr.S
-        key = np.ascontiguousarray(QN).tobytes()
-        if key not in self._solvers:
-            self._solvers[key] = self._build(QN)
-        self.nlp, self.S, self._shift_w, self._shift_g = self._solvers[key]
+        self._terminal_weight()
         self.w = None
         self.lam_g = np.zeros(self.nlp.n_con)
         self.lam_x = np.zeros(self.nlp.n_var)
@@ -300,14 +350,29 @@ class NonlinearMPC(Controller):
         self.plan_age = 0
         self.last_solution = None
 
+    def _terminal_weight(self) -> None:
+        """LQR about the reference's end (the fallback law, and P_N from its DARE) and the solver
+        for that P_N (a parameter of the compiled PANOC problem: no compile)."""
+        x_end, u_end = self.grid.xs[-1], self.grid.us[-1]
+        A, B = (np.asarray(m) for m in self._jac(x_end, u_end))
+        W = self.problem.weights
+        # cost x'Qx + u'Ru = 2 x (1/2 x'Qx + ...): dlqr's S is the terminal weight on the same scale
+        self.lqr = dlqr(A, B, W.Q, W.R)
+        QN = W.QN if W.QN is not None else self.lqr.S
+        self._QN = np.ascontiguousarray(QN)
+        key = self._QN.tobytes()
+        if key not in self._solvers:
+            self._solvers[key] = self._build(QN)
+        self.nlp, self.S, self._shift_w, self._shift_g = self._solvers[key]
+
     def _build(self, QN):
         inputs = self.problem.inputs
         keep = self.problem.keepouts
         shapes = self._shapes()
         rows = tuple(range(self.problem.nx))[keep.position]
         W = self.problem.weights
-        spec = OcpSpec(self.F, self.N, W.Q, W.R, QN, inputs.lower, inputs.upper, rows, shapes,
-                       self.keepout_margin)
+        step = self._F_theta if self.payload_is_parameter else self.F
+        spec = OcpSpec(step, self.N, W.Q, W.R, QN, inputs.lower, inputs.upper, rows, shapes, self.keepout_margin)
         nlp = single_shooting(spec) if self.formulation == "ss" else multiple_shooting(spec)
         if self.solver == "alpaqa":
             try:
@@ -356,14 +421,14 @@ class NonlinearMPC(Controller):
         reference's first window: PANOC's variable scaling."""
         if getattr(self, "_hess_diag", None) is None:     # built once per controller (~2 s for the robot)
             w, p = nlp.nlp["x"], nlp.nlp["p"]
-            f, PN = nlp.terminal_cost
-            self._hess_diag = ca.Function("gn_diag", [w, p, PN], [ca.diag(ca.hessian(f, w)[0])])
+            f, weights = nlp.terminal_cost
+            self._hess_diag = ca.Function("gn_diag", [w, p, weights], [ca.diag(ca.hessian(f, w)[0])])
         hess = self._hess_diag
         Xr, Ur = self.grid.window(0, self.N)
         M = self.keepout_slots
-        par = nlp.spec.parameter(Xr[0], Xr, Ur, np.zeros((self.N, M, 3)), np.zeros((M, 3, 3)))
+        par = nlp.spec.parameter(Xr[0], Xr, Ur, np.zeros((self.N, M, 3)), np.zeros((M, 3, 3)), self._theta(nlp))
         w0 = self.problem.inputs.clip(Ur).ravel()
-        d = np.asarray(hess(w0, par, np.ascontiguousarray(QN).ravel())).ravel()
+        d = np.asarray(hess(w0, par, nlp.spec.weight_vector(QN))).ravel()
         return 1.0 / np.sqrt(np.maximum(d, 1e-9 * max(d.max(), 1e-12)))
 
     # ------------------------------------------------------------------ keep-outs
@@ -387,7 +452,7 @@ class NonlinearMPC(Controller):
             self._solvers.clear()
             self._panoc = None
             if self.nlp is not None:
-                QN = self.nlp.spec.P_N
+                QN = self._QN
                 self._solvers[QN.tobytes()] = self._build(QN)
                 self.nlp, self.S, self._shift_w, self._shift_g = self._solvers[QN.tobytes()]
                 self.w = None
@@ -421,7 +486,11 @@ class NonlinearMPC(Controller):
         if n_dummy:
             far = x[keep.position] + np.array([2 * DUMMY_RADIUS, 0.0, 0.0])
             centers = np.concatenate([centers, np.broadcast_to(far, (self.N, n_dummy, 3))], axis=1)
-        return self.nlp.spec.parameter(x, Xr, Ur, centers, self._shapes()), Xr, Ur
+        return self.nlp.spec.parameter(x, Xr, Ur, centers, self._shapes(), self._theta(self.nlp)), Xr, Ur
+
+    def _theta(self, nlp) -> np.ndarray | None:
+        """The step's model parameters: the payload when it is one."""
+        return np.array([self.payload]) if nlp.spec.n_theta else None
 
     def initial_guess(self, x: np.ndarray, Xr: np.ndarray, Ur: np.ndarray) -> np.ndarray:
         """Shifted previous solution, else the reference (inputs clipped to U)."""

@@ -12,9 +12,10 @@ Problem (paper Eqs. singleshootingmpc, ellconfull, ellconful2l), stage k = 0..N-
 ``r``/``v`` are the reference states/inputs, ``P_N`` the DARE solution (terminal weight). The stage-0
 state term is a constant and left out. Everything time-varying is a parameter:
 
-    p = [x0 (nx), vec(R) (nx (N+1)), vec(V) (nu N), vec(C) (d M N), vec(P_1..P_M) (M d d)]
+    p = [x0 (nx), vec(R) (nx (N+1)), vec(V) (nu N), vec(C) (d M N), vec(P_1..P_M) (M d d), theta]
     with C[:, j + M (k-1)] = c_jk (the shapes P_j are parameters too: keep-outs can be swapped
-    without rebuilding a solver, see NonlinearMPC.set_keepouts)
+    without rebuilding a solver, see NonlinearMPC.set_keepouts) and theta the step's model
+    parameters (a step F(x, u, theta), e.g. the payload mass; empty for a step F(x, u))
 
 Single shooting (:func:`single_shooting`): variables U only; the predicted states come from calling
 the one small step Function ``F`` N times (never one expanded expression of the horizon).
@@ -38,7 +39,8 @@ from ..errors import InputError, ShapeError
 class OcpSpec:
     """Sizes, weights, bounds and keep-out shapes of one MPC problem (all numeric but ``step``).
 
-    ``step``: CasADi Function (x, u) -> x_next. ``Q`` (nx, nx), ``R`` (nu, nu), ``P_N`` (nx, nx)
+    ``step``: CasADi Function (x, u) -> x_next, or (x, u, theta) -> x_next with model parameters
+    theta (a block of the NLP parameter, :meth:`parameter`). ``Q`` (nx, nx), ``R`` (nu, nu), ``P_N`` (nx, nx)
     weights; ``u_min``/``u_max`` (nu,) the set U; ``positions`` the d state rows the keep-outs act
     on; ``shapes`` (M, d, d) the keep-outs' shape matrices (centres are parameters).
     """
@@ -55,8 +57,8 @@ class OcpSpec:
     margin: float = 0.0       # keep-outs enforced as (p - c)' P (p - c) >= 1 + margin
 
     def __post_init__(self):
-        if not isinstance(self.step, ca.Function) or self.step.n_in() != 2 or self.step.n_out() < 1:
-            raise InputError("step", self.step, "expected a CasADi Function (x, u) -> x_next")
+        if not isinstance(self.step, ca.Function) or self.step.n_in() not in (2, 3) or self.step.n_out() < 1:
+            raise InputError("step", self.step, "expected a CasADi Function (x, u) -> x_next or (x, u, theta) -> x_next")
         nx, nu = self.step.size1_in(0), self.step.size1_in(1)
         if self.step.size1_out(0) != nx:
             raise ShapeError("step", self.step, f"output has {self.step.size1_out(0)} rows, the state {nx}")
@@ -90,6 +92,17 @@ class OcpSpec:
         return self.step.size1_in(1)
 
     @property
+    def n_theta(self) -> int:
+        """Model parameters of the step (0 for a step (x, u))."""
+        return self.step.size1_in(2) if self.step.n_in() == 3 else 0
+
+    def weight_vector(self, P_N=None) -> np.ndarray:
+        """[vec P_N, vec Q, vec R] (row-major): the values of the symbolic weights of
+        :attr:`Nlp.terminal_cost` (``P_N`` default: the spec's)."""
+        P_N = self.P_N if P_N is None else P_N
+        return np.concatenate([np.ravel(np.asarray(m, float)) for m in (P_N, self.Q, self.R)])
+
+    @property
     def n_obstacles(self) -> int:
         return self.shapes.shape[0]
 
@@ -102,19 +115,22 @@ class OcpSpec:
         """Keep-out constraints in the horizon: one per obstacle and stage 1..N."""
         return self.n_obstacles * self.N
 
-    def parameter(self, x0, Xref, Uref, centers, shapes=None) -> np.ndarray:
+    def parameter(self, x0, Xref, Uref, centers, shapes=None, theta=None) -> np.ndarray:
         """The parameter vector ``p``: ``Xref`` (N+1, nx), ``Uref`` (N, nu), ``centers`` (N, M, d)
         (stage 1..N), ``shapes`` (M, d, d) (default: the spec's ``shapes``; a parameter so that
-        keep-outs can change without rebuilding the solver)."""
+        keep-outs can change without rebuilding the solver), ``theta`` (n_theta,) the step's model
+        parameters (required when the step has them)."""
         shapes = self.shapes if shapes is None else shapes
+        theta = np.zeros(0) if theta is None and not self.n_theta else theta
+        theta = as_array(theta, "theta", (self.n_theta,))
         return np.concatenate([np.asarray(x0, float).ravel(), np.asarray(Xref, float).ravel(),
                                np.asarray(Uref, float).ravel(), np.asarray(centers, float).ravel(),
-                               np.asarray(shapes, float).ravel()])
+                               np.asarray(shapes, float).ravel(), theta])
 
     @property
     def n_param(self) -> int:
         return (self.nx * (self.N + 2) + self.nu * self.N + self.dim * self.n_keepout
-                + self.n_obstacles * self.dim ** 2)
+                + self.n_obstacles * self.dim ** 2 + self.n_theta)
 
 
 def _matrix(value, name: str, n: int) -> np.ndarray:
@@ -142,7 +158,9 @@ class Nlp:
     keepout_rows: np.ndarray  # (N, M) rows of the keep-out constraints of stages 1..N
     gap_rows: np.ndarray | None  # (N, nx) rows of the gap constraints (multiple shooting only)
     residuals: ca.Function | None = None   # (w, p) -> least-squares residuals r, f = |r|^2
-    terminal_cost: tuple | None = None     # (f with P_N symbolic, the P_N symbol (nx*nx, 1), row-major)
+    # (f with the weights symbolic, their symbol [vec P_N, vec Q, vec R] (row-major), see
+    # OcpSpec.weight_vector): one compiled problem serves every weight
+    terminal_cost: tuple | None = None
 
     @property
     def n_var(self) -> int:
@@ -176,9 +194,10 @@ class _Symbols:
     def __init__(self, spec: OcpSpec):
         nx, nu, N, d, M = spec.nx, spec.nu, spec.N, spec.dim, spec.n_obstacles
         self.p = ca.MX.sym("p", spec.n_param)
-        sizes = [nx, nx * (N + 1), nu * N, d * M * N, M * d * d]
-        x0, xr, ur, cs, ps = ca.vertsplit(self.p, list(np.cumsum([0] + sizes)))
+        sizes = [nx, nx * (N + 1), nu * N, d * M * N, M * d * d, spec.n_theta]
+        x0, xr, ur, cs, ps, theta = ca.vertsplit(self.p, list(np.cumsum([0] + sizes)))
         self.x0 = x0
+        self.theta = theta
         # parameter() flattens (N+1, nx) row-major, so column k of this (nx, N+1) reshape is r_k
         self.Xr = ca.reshape(xr, nx, N + 1)
         self.Ur = ca.reshape(ur, nu, N)
@@ -186,6 +205,11 @@ class _Symbols:
         # parameter() flattens (M, d, d) row-major; the shapes are symmetric, so the reshape's
         # transpose does not matter
         self.P = [ca.reshape(ps[j * d * d:(j + 1) * d * d], d, d) for j in range(M)]
+
+
+def _step(spec: OcpSpec, sym: "_Symbols", x, u):
+    """x_{k+1} = F(x_k, u_k[, theta])."""
+    return spec.step(x, u, sym.theta) if spec.n_theta else spec.step(x, u)
 
 
 def _keepouts(spec: OcpSpec, x, sym: "_Symbols", k: int):
@@ -207,7 +231,9 @@ def single_shooting(spec: OcpSpec) -> Nlp:
     U = ca.MX.sym("U", nu, N)
     Qd, Rd, Pd = ca.DM(spec.Q), ca.DM(spec.R), ca.DM(spec.P_N)
     LQ, LR, LP = (ca.DM(_sqrt_psd(m)) for m in (spec.Q, spec.R, spec.P_N))
-    PN = ca.MX.sym("P_N", nx * nx)
+    weights = ca.MX.sym("weights", 2 * nx * nx + nu * nu)
+    PN, Qs, Rs = (ca.reshape(blk, n, n).T for blk, n in
+                  zip(ca.vertsplit(weights, [0, nx * nx, 2 * nx * nx, 2 * nx * nx + nu * nu]), (nx, nx, nu)))
     J, g, res = 0, [], []
     J_terminal = 0
     x = sym.x0
@@ -215,11 +241,11 @@ def single_shooting(spec: OcpSpec) -> Nlp:
         du = U[:, k] - Ur[:, k]
         J += ca.bilin(Rd, du, du)
         res.append(LR @ du)
-        x = spec.step(x, U[:, k])
+        x = _step(spec, sym, x, U[:, k])
         e = x - Xr[:, k + 1]
         W, L = (Pd, LP) if k == N - 1 else (Qd, LQ)
         J += ca.bilin(W, e, e)
-        J_terminal += ca.bilin(ca.reshape(PN, nx, nx).T if k == N - 1 else Qd, e, e) + ca.bilin(Rd, du, du)
+        J_terminal += ca.bilin(PN if k == N - 1 else Qs, e, e) + ca.bilin(Rs, du, du)
         res.append(L @ e)
         g.append(_keepouts(spec, x, sym, k + 1))
     w = ca.vec(U)
@@ -230,7 +256,7 @@ def single_shooting(spec: OcpSpec) -> Nlp:
                lbg=np.full(nk, 1.0 + spec.margin), ubg=np.full(nk, np.inf), u_index=u_index, x_index=None,
                keepout_rows=np.arange(nk).reshape(N, M), gap_rows=None,
                residuals=ca.Function("residuals", [w, sym.p], [ca.vertcat(*res)]),
-               terminal_cost=(J_terminal, PN))
+               terminal_cost=(J_terminal, weights))
 
 
 def multiple_shooting(spec: OcpSpec, mapped: bool = False) -> Nlp:
@@ -247,10 +273,13 @@ def multiple_shooting(spec: OcpSpec, mapped: bool = False) -> Nlp:
     row, J = 0, 0
     # one mapped call of the step for the whole horizon: its Jacobian is one mapped jac_F call
     # instead of N separate nodes (CasADi's per-node bookkeeping dominated the constraint Jacobian)
-    X_next = spec.step.map(N)(ca.horzcat(*X[:N]), ca.horzcat(*U)) if mapped else None
+    X_next = None
+    if mapped:
+        theta = (ca.repmat(sym.theta, 1, N),) if spec.n_theta else ()
+        X_next = spec.step.map(N)(ca.horzcat(*X[:N]), ca.horzcat(*U), *theta)
     for k in range(N):
         w += [X[k], U[k]]
-        g.append(X[k + 1] - (X_next[:, k] if mapped else spec.step(X[k], U[k])))
+        g.append(X[k + 1] - (X_next[:, k] if mapped else _step(spec, sym, X[k], U[k])))
         lbg.append(np.zeros(nx))
         ubg.append(np.zeros(nx))
         gap_rows.append(np.arange(row, row + nx))

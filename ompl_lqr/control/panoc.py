@@ -6,11 +6,11 @@ The single-shooting NLP of :func:`~.ocp.single_shooting` maps one to one onto al
 (empty here: the problem has no equality constraints). ``desc.compile()`` generates C for the cost,
 the constraints and the augmented-Lagrangian gradient (first order only: PANOC needs no Hessian),
 builds it with CMake + gcc and loads it; alpaqa caches the library on disk keyed by the serialised
-CasADi Functions (the model, weights, horizon and bounds: a changed model compiles anew), in
-``<codegen cache>/alpaqa`` (:func:`ompl_lqr.model.codegen.cache_root`) unless ``cache_dir`` says
-otherwise. The terminal weight P_N is a parameter (appended to the NLP's p), so a new reference
-(new DARE solution) reuses the compiled problem. Compiling the Astrobee + arm problem takes ~15 s
-once; loading a cached one ~25 ms.
+CasADi Functions, in ``<codegen cache>/alpaqa`` (:func:`ompl_lqr.model.codegen.cache_root`) unless
+``cache_dir`` says otherwise. The weights Q, R and P_N are parameters (appended to the NLP's p), and
+so are the model's parameters when the step has them (the payload mass, ``F(x, u, payload)``), so the
+cache key is only the model's structure, the horizon, the keep-out slot count and the input bounds:
+a new reference (new DARE solution), new weights or a new payload reuse the compiled problem.
 
 :class:`PanocSolver` is called like a CasADi ``nlpsol`` (``S(x0=, p=, lam_g0=, ...)`` -> dict,
 ``S.stats()``), so :class:`~.nmpc.NonlinearMPC` treats it like any other solver; ``lam_g`` is
@@ -53,8 +53,8 @@ def available() -> bool:
 
 
 class PanocSolver:
-    """alpaqa's ALM + PANOC on the compiled single-shooting problem ``nlp`` (terminal weight ``P_N``
-    a parameter). ``options``: {"lbfgs": {...}, "panoc": {...}, "alm": {...}} merged over
+    """alpaqa's ALM + PANOC on the compiled single-shooting problem ``nlp`` (weights parameters:
+    ``P_N`` given, Q and R ``nlp.spec``'s). ``options``: {"lbfgs": {...}, "panoc": {...}, "alm": {...}} merged over
     :data:`DEFAULTS`; ``tol`` is the ALM's primal and dual tolerance."""
 
     def __init__(self, nlp: Nlp, P_N: np.ndarray, *, tol: float, max_iter: int | None = None,
@@ -66,6 +66,7 @@ class PanocSolver:
 
         self.nlp = nlp
         self.P_N = np.ascontiguousarray(P_N, dtype=float).ravel()
+        self.weights = nlp.spec.weight_vector(self.P_N.reshape(nlp.spec.nx, nlp.spec.nx))
         self.problem = compile_problem(nlp, cache_dir=cache_dir, name=name)
         self.scale = np.ones(nlp.n_var)
         self._box = None
@@ -88,16 +89,17 @@ class PanocSolver:
         other = object.__new__(PanocSolver)
         other.__dict__.update(self.__dict__)
         other.P_N = np.ascontiguousarray(P_N, dtype=float).ravel()
+        other.weights = self.nlp.spec.weight_vector(other.P_N.reshape(self.nlp.spec.nx, self.nlp.spec.nx))
         other._stats = {}
         other.problem = self.problem
         return other
 
     def __call__(self, *, x0, p, lam_g0=None, **_bounds) -> dict:
-        """Solve from ``x0`` with parameter ``p`` (the NLP's, without P_N) and multipliers ``lam_g0``.
+        """Solve from ``x0`` with parameter ``p`` (the NLP's, without the weights) and multipliers ``lam_g0``.
         The bounds are the compiled ones (the keyword arguments are accepted for nlpsol parity)."""
         import alpaqa
 
-        self.problem.param = np.concatenate([np.asarray(p, float).ravel(), self.P_N, self.scale])
+        self.problem.param = np.concatenate([np.asarray(p, float).ravel(), self.weights, self.scale])
         if self._box is not None:       # the compiled problem is shared by every terminal weight
             self.problem.variable_bounds = self._box
         y0 = None if lam_g0 is None else np.asarray(lam_g0, float).ravel()
@@ -131,7 +133,8 @@ class PanocSolver:
 
 
 def compile_problem(nlp: Nlp, *, cache_dir=None, name: str = "nmpc_panoc"):
-    """alpaqa's compiled problem for ``nlp`` with P_N as a trailing parameter (cached on disk)."""
+    """alpaqa's compiled problem for ``nlp`` with the weights [P_N, Q, R] and the scaling as
+    trailing parameters (cached on disk)."""
     import alpaqa
 
     from ..model import codegen
@@ -142,21 +145,22 @@ def compile_problem(nlp: Nlp, *, cache_dir=None, name: str = "nmpc_panoc"):
     if nlp.terminal_cost is None:
         raise InputError("nlp", nlp.kind, "needs the cost with a symbolic terminal weight (single_shooting)")
     w, p = nlp.nlp["x"], nlp.nlp["p"]
-    f, PN = nlp.terminal_cost
+    f, weights = nlp.terminal_cost
     # variables scaled, w = D z, with D (a parameter) from the Gauss-Newton Hessian's diagonal:
     # PANOC is a first-order method and the inputs' curvatures differ by 1000x (forces vs joint torques)
     z, D = ca.MX.sym("z", w.numel()), ca.MX.sym("D", w.numel())
-    fg = ca.Function("fg", [w, p, PN], [f, nlp.nlp["g"]])
-    f_z, g_z = fg(D * z, p, PN)
+    fg = ca.Function("fg", [w, p, weights], [f, nlp.nlp["g"]])
+    f_z, g_z = fg(D * z, p, weights)
     desc = (alpaqa.minimize(f_z, z)
             .subject_to_box((nlp.lbx, nlp.ubx))
             .subject_to(g_z, (nlp.lbg, nlp.ubg))
-            .with_param(ca.vertcat(p, PN, D), np.zeros(nlp.spec.n_param + PN.numel() + w.numel()))
+            .with_param(ca.vertcat(p, weights, D), np.zeros(nlp.spec.n_param + weights.numel() + w.numel()))
             .with_name(name))
     folder = alpaqa_cache_dir(cache_dir)
     start = time.perf_counter()
     with _env("ALPAQA_CACHE_DIR", str(folder)), _quiet_stdout():
-        log.info("alpaqa: compiling or loading %s in %s (a first compile: ~40 s for the Astrobee + arm, seconds for small models)", name, folder)
+        log.info("alpaqa: compiling or loading %s in %s (a first compile: ~40-80 s for the Astrobee + arm, once per "
+                 "horizon / keep-out slot count; seconds for small models)", name, folder)
         problem = desc.compile(sym=ca.MX.sym)
     log.info("alpaqa: %s ready in %.2f s", name, time.perf_counter() - start)
     return problem

@@ -135,9 +135,11 @@ def track_leg(robot, reference: Trajectory, x0, keepouts, settings, *, joint_tar
 
 
 class ControllerPool:
-    """Controllers kept across legs. A controller with ``set_keepouts`` (the NMPC) is built once per
-    payload (its model has the payload's mass built in) with ``max_keepouts`` slots, and gets each
-    leg's keep-outs swapped in; a controller without it is rebuilt for every leg (the fallback).
+    """Controllers kept across legs. A controller with ``set_keepouts`` (the NMPC) is built once with
+    ``max_keepouts`` slots and gets each leg's keep-outs swapped in: once for all payloads when the
+    payload is a parameter of its model (``payload_is_parameter``, the PANOC ``nmpc``: it reads
+    ``robot.payload`` at ``reset``), else once per payload (its model has the mass built in). A
+    controller without ``set_keepouts`` is rebuilt for every leg (the fallback).
 
     ``max_keepouts``: slots to preallocate (the mission's final keep-out count), so swapping never
     rebuilds the solver."""
@@ -149,14 +151,15 @@ class ControllerPool:
     def get(self, robot, keepouts, settings) -> tuple[object, bool]:
         """(controller ready for ``keepouts``, whether it was reused)."""
         ellipsoids = keepouts.as_ellipsoids() if len(keepouts.names) else None
+        any_payload = (settings.name, None)
         key = (settings.name, round(float(robot.payload), 9))
-        cached = self._built.get(key)
+        cached = self._built.get(any_payload, self._built.get(key))
         if cached is not None:
             cached.set_keepouts(ellipsoids)
             return cached, True
         controller = self._make(robot, ellipsoids, settings)
         if hasattr(controller, "set_keepouts"):
-            self._built[key] = controller
+            self._built[any_payload if getattr(controller, "payload_is_parameter", False) else key] = controller
         return controller, False
 
     def _make(self, robot, ellipsoids, settings):
