@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path
+from .figures import save_figure
 from ..trajectory import Trajectory
 
 GROUPS = (("Base translation [m]", "position", ("x", "y", "z")),
@@ -44,8 +44,4 @@ def plot_tracking(flown: Trajectory, reference: Trajectory, path: str | Path, la
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(title or "reference (dashed) vs flown (solid)")
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
-from ..atomic import atomic_path  # noqa: E402
+from .figures import save_figure  # noqa: E402
 
 PART_COLORS = {"waiting": "#f39c12", "carried": "#f1c40f", "placed": "#7f8c8d"}
 CAPTIONS = ("(a) motion to first part", "(b) manipulation of first part",
@@ -68,11 +68,7 @@ def plot_snapshots(timeline, robot, scenario, out: str | Path, *, plans: dict | 
         ax.view_init(elev=25, azim=-60)
     fig.suptitle(f"Trajectory snapshots of the on-orbit assembly ({scenario.name})")
     fig.tight_layout()
-    path = Path(out)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, out)
 
 
 def _extent(timeline, scenario) -> tuple[np.ndarray, np.ndarray]:

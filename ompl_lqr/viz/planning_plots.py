@@ -19,18 +19,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..atomic import atomic_path  # noqa: E402
+from .figures import save_figure  # noqa: E402
 
 POSITION_LABELS = ("x [m]", "y [m]", "z [m]")
 ATTITUDE_LABELS = ("roll [rad]", "pitch [rad]", "yaw [rad]")
-
-
-def _save(fig, path: str | Path) -> Path:
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
-    plt.close(fig)
-    return path
 
 
 def arc_length_index(path: np.ndarray, n_reference: int, channels: Sequence[int] = (0, 1, 2)) -> np.ndarray:
@@ -73,7 +65,7 @@ def plot_path_vs_smoothed(planned: np.ndarray, smoothed: np.ndarray, out: str | 
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    return _save(fig, out)
+    return save_figure(fig, out)
 
 
 def plot_retimed_vs_smoothed(t: np.ndarray, retimed: np.ndarray, waypoint_times: np.ndarray,
@@ -103,7 +95,7 @@ def plot_retimed_vs_smoothed(t: np.ndarray, retimed: np.ndarray, waypoint_times:
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    return _save(fig, out)
+    return save_figure(fig, out)
 
 
 def plot_benchmark(summary: dict, progress: dict, out: str | Path, *, title: str = "") -> Path:
@@ -137,4 +129,4 @@ def plot_benchmark(summary: dict, progress: dict, out: str | Path, *, title: str
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    return _save(fig, out)
+    return save_figure(fig, out)
