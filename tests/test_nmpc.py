@@ -290,6 +290,37 @@ def test_direct_rti_equals_sqpmethod_rti(plant, reference):
     assert logs[0].keepout_margin.min() >= 0.0
 
 
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=pytest.mark.compiler)])
+def test_rti_linearization_matches_the_nlp_derivatives(compiled, plant, reference, tmp_path):
+    """The hand-assembled (g, J, grad f) of RtiSolver (mapped step Jacobians, keep-outs and cost
+    gradient written out, J gathered by an index map) equals CasADi's AD of the NLP at random points,
+    for the interpreted and the compiled step (jac_F from the library)."""
+    rng = np.random.default_rng(3)
+    ctrl = controller("nmpc-rti", plant, compiled=compiled, cache_dir=tmp_path)
+    assert ctrl.compiled is compiled
+    ctrl.reset(reference, np.zeros(6))
+    nlp = ctrl.nlp
+    w_sym, p_sym = nlp.nlp["x"], nlp.nlp["p"]
+    ref = ca.Function("ref", [w_sym, p_sym], [nlp.nlp["g"], ca.jacobian(nlp.nlp["g"], w_sym),
+                                              ca.gradient(nlp.nlp["f"], w_sym)])
+    p, _, _ = ctrl.parameter(1.0, rng.normal(size=6))
+    for _ in range(3):
+        w = rng.normal(size=nlp.n_var)
+        got, want = ctrl.S.linearize(w, p), ref(w, p)
+        assert got[1].sparsity() == want[1].sparsity()          # the QP's structure is the NLP's
+        for a, b in zip(got, want):
+            np.testing.assert_allclose(a.full(), b.full(), atol=1e-10, rtol=1e-10)
+
+
+@pytest.mark.compiler
+
+def test_rti_with_a_compiled_step_equals_sqpmethod_rti(plant, reference, tmp_path):
+    logs = [simulate(plant, controller("nmpc-rti", plant, solver=s, compiled=True, cache_dir=tmp_path), reference,
+                     duration=2.0, substeps=2, keepouts=KEEP) for s in ("rti", "rti-sqpmethod")]
+    assert all(set(log.status) == {"ok"} for log in logs)
+    np.testing.assert_allclose(logs[0].u, logs[1].u, atol=1e-7)
+
+
 def test_failed_alpaqa_compile_falls_back_to_the_plugin(plant, reference, monkeypatch):
     from ompl_lqr.control import panoc
 

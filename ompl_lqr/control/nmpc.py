@@ -386,8 +386,7 @@ class NonlinearMPC(Controller):
             from .rti import RtiSolver
 
             hpipm = self.extra_options.get("qpsol_options", {}).get("hpipm")
-            # (compiling the whole linearisation from the SX step, RtiSolver(compile_from=...), is
-            # not used for the robot: 29 MB of C, gcc -O1 did not finish in 10 min)
+            # (the whole iteration is one CasADi Function calling the step's jac_F, see rti.py)
             S = RtiSolver(nlp, hpipm)
             return nlp, S, nlp.shift_variables(), nlp.shift_constraints()
         plugin, opts = solver_options(self.solver, nlp, tol=self.tol, max_iter=self.max_iter,
