@@ -8,7 +8,7 @@ import sqlite3
 import numpy as np
 import yaml
 
-from ompl_lqr.bench.planners import group_by_objective, guard_solve, run_benchmark, summarise, RunRecord
+from ompl_lqr.bench.planners import RunRecord, group_by_objective, guard_solve, summarise
 from ompl_lqr.cli import main
 
 from test_plan_command import SMALL_SCENE

@@ -9,7 +9,7 @@ import pytest
 from ompl_lqr.mission.checks import RobotBodies, SphereCover, flown_clearance
 from ompl_lqr.mission.margins import distinct_offsets, held_part_obstacles
 from ompl_lqr.mission.scenario import Scenario
-from ompl_lqr.scene import EllipsoidSet, Inflation, KeepOuts, MeshKeepOuts, MeshObstacle, ellipsoid_matrix
+from ompl_lqr.scene import EllipsoidSet, Inflation, KeepOuts, MeshKeepOuts, MeshObstacle
 from ompl_lqr.scene.mesh import CollisionShape, RobotGeometry
 from ompl_lqr.trajectory import Trajectory
 
