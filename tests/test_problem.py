@@ -79,3 +79,16 @@ def test_turn_sampling_follows_the_interpolated_attitude(astrobee):
         lam = min(1.0, max(0.0, float((x[:3] - p0) @ (p1 - p0) / ((p1 - p0) @ (p1 - p0)))))
         expected = problem.start[3:6] + lam * (problem.goal[3:6] - problem.start[3:6])
         assert np.all(np.abs(x[3:6] - expected) <= p.attitude_band + 1e-12)
+
+
+def test_planning_all_16_states_solves_printer_to_site(astrobee):
+    """planned="all": the arm joints and rates are planned too (16 states, 8 inputs)."""
+    from ompl_lqr.scene import Scene
+
+    problem = PlanningProblem.from_scene(Scene.load("printer_to_site"), astrobee, planned="all")
+    assert problem.space.nx == 16
+    r = problem.solve("lqr_rrtstar", time=3.0, seed=0, stop_on_first=True)
+    assert r.exact, r.status
+    assert r.states.shape[1] == 16
+    assert np.linalg.norm(r.states[-1][:3] - problem.goal[:3]) <= problem.goal_region.getThreshold()
+    assert problem.checker.trajectories_free(r.states[None])[0]
