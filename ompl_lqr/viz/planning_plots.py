@@ -40,6 +40,21 @@ def _groups(position, attitude):
     return groups
 
 
+def _label_panel(ax, name: str, xlabel: str, labels: Sequence[str]) -> None:
+    ax.set_title(name)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(" / ".join(labels))
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+
+
+def _finish(fig, title: str, out: str | Path) -> Path:
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return save_figure(fig, out)
+
+
 def plot_path_vs_smoothed(planned: np.ndarray, smoothed: np.ndarray, out: str | Path, *,
                           position: Sequence[int] = (0, 1, 2), attitude: Sequence[int] | None = (3, 4, 5),
                           title: str = "") -> Path:
@@ -57,15 +72,8 @@ def plot_path_vs_smoothed(planned: np.ndarray, smoothed: np.ndarray, out: str | 
                     label="smoothed" if i == idx[0] else None)
             ax.annotate(lab.split()[0], (k_planned[-1], planned[-1, i]), fontsize=8, color=c,
                         xytext=(3, 0), textcoords="offset points")
-        ax.set_title(name)
-        ax.set_xlabel("waypoint index")
-        ax.set_ylabel(" / ".join(labels))
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    return save_figure(fig, out)
+        _label_panel(ax, name, "waypoint index", labels)
+    return _finish(fig, title, out)
 
 
 def plot_retimed_vs_smoothed(t: np.ndarray, retimed: np.ndarray, waypoint_times: np.ndarray,
@@ -87,15 +95,8 @@ def plot_retimed_vs_smoothed(t: np.ndarray, retimed: np.ndarray, waypoint_times:
                     label="smoothed reference" if i == idx[0] else None)
         if np.isfinite(settling_time):
             ax.axvline(settling_time, color="k", ls="--", lw=1.0, label=f"settling time {settling_time:.2f} s")
-        ax.set_title(name)
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel(" / ".join(labels))
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    return save_figure(fig, out)
+        _label_panel(ax, name, "time [s]", labels)
+    return _finish(fig, title, out)
 
 
 def plot_benchmark(summary: dict, progress: dict, out: str | Path, *, title: str = "") -> Path:
