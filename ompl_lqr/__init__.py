@@ -4,7 +4,7 @@
     robot = ompl_lqr.RobotModel.load("astrobee_arm")
     model = ompl_lqr.DiscreteModel(robot, h=0.1)
 """
-from .discretize import DiscreteModel, rk4_step
+from .model.discretize import DiscreteModel, rk4_step
 from .errors import (InputError, ModelError, NotPositiveDefiniteError, OmplLqrError, PlanningError, SceneError,
                      SolverError, UncontrollableError)
 from .lqr import QuadraticCost, dlqr, solve_ltv_lqr

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_path
-from .checks import as_array
+from .validation import as_array
 from .errors import InputError
 
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from ompl_lqr.discretize import (DiscreteModel, rk4_jacobians, rk4_step, series_discretization,
+from ompl_lqr.model.discretize import (DiscreteModel, rk4_jacobians, rk4_step, series_discretization,
                                  zoh_discretization)
 from ompl_lqr.errors import InputError
 from ompl_lqr.model.examples import double_integrator, planar_rigid_body

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sl
 
-from ompl_lqr.discretize import DiscreteModel
+from ompl_lqr.model.discretize import DiscreteModel
 from ompl_lqr.errors import NotPositiveDefiniteError, ShapeError, UncontrollableError
 from ompl_lqr.lqr import QuadraticCost, dlqr, simulate_closed_loop, solve_ltv_lqr
 

@@ -55,7 +55,7 @@ def test_full_solve_is_exact_collision_free_and_feasible():
     traj = res.trajectory
     assert traj.kind == "planned"
     # the trajectory is the RK4 closed loop: replaying its controls reproduces its states
-    from ompl_lqr.discretize import rk4_step
+    from ompl_lqr.model.discretize import rk4_step
     # exact except the snap onto each node at the end of an edge (reach tolerance)
     gaps = [np.linalg.norm(rk4_step(pr.space.system.f, traj.x[k], traj.u[k], traj.meta["dt"]) - traj.x[k + 1])
             for k in range(len(traj) - 1)]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from ompl_lqr.discretize import DiscreteModel
+from ompl_lqr.model.discretize import DiscreteModel
 from ompl_lqr.errors import InputError
 from ompl_lqr.model.examples import double_integrator
 from ompl_lqr.model.system import DynamicsFunction

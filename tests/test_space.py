@@ -3,10 +3,10 @@ import pinocchio as pin
 import pytest
 
 from _planning_world import space as di_space
-from ompl_lqr.discretize import rk4_step
+from ompl_lqr.model.discretize import rk4_step
 from ompl_lqr.errors import InputError
 from ompl_lqr.model import rotations as rot
-from ompl_lqr.planning.fastmodel import AffineBatch, LockedArmBase, batched_dynamics
+from ompl_lqr.model.batched import AffineBatch, LockedArmBase, batched_dynamics
 from ompl_lqr.planning.space import LQRSpace
 
 
@@ -168,7 +168,7 @@ def test_rest_target_linear_cost_is_the_metric():
 
 @pytest.mark.parametrize("metric", ["attitude_grid", "goal", "sample"])
 def test_cached_metric_equals_fresh_dlqr(astrobee, metric):
-    from ompl_lqr.discretize import series_discretization
+    from ompl_lqr.model.discretize import series_discretization
     from ompl_lqr.lqr import dlqr
 
     lo = np.r_[-np.ones(3), -np.pi * np.ones(3), -0.2 * np.ones(6)]

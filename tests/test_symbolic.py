@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ompl_lqr import discretize
+from ompl_lqr.model import discretize
 from ompl_lqr.errors import InputError, ModelError
 from ompl_lqr.model import RobotModel
 from ompl_lqr.model import codegen

@@ -1,7 +1,7 @@
 import casadi as ca
 import numpy as np
 
-from ompl_lqr.discretize import DiscreteModel
+from ompl_lqr.model.discretize import DiscreteModel
 from ompl_lqr.model.examples import double_integrator, planar_rigid_body
 from ompl_lqr.model.system import DynamicsFunction, System, finite_difference_jacobians
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..discretize import DiscreteModel
+from ..model.discretize import DiscreteModel
 from ..lqr import dlqr
 from ..model import RobotModel
 

@@ -32,8 +32,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..checks import as_array, check_symmetric_psd
-from ..discretize import DiscreteModel
+from ..validation import as_array, check_symmetric_psd
+from ..model.discretize import DiscreteModel
 from ..errors import InputError
 from ..model.limits import ActuatorLimits
 

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from ..checks import as_array
+from ..validation import as_array
 from ..lqr import QuadraticCost, solve_ltv_lqr
 from .base import Controller, StepInfo, register_controller, tracking_problem
 from .reference import sample_on_grid

@@ -35,7 +35,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from ..checks import as_array
+from ..validation import as_array
 from ..errors import InputError
 from .base import Controller, StepInfo, register_controller, tracking_problem
 from .reference import sample_on_grid

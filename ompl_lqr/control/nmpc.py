@@ -47,7 +47,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from ..checks import as_array
+from ..validation import as_array
 from ..errors import InputError, ModelError
 from ..lqr import dlqr
 from .base import Controller, StepInfo, register_controller, tracking_problem

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..checks import as_array, check_symmetric_psd
+from ..validation import as_array, check_symmetric_psd
 from ..errors import InputError, ShapeError
 
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..checks import as_array
+from ..validation import as_array
 from ..errors import InputError
 from ..trajectory import Trajectory
 

@@ -22,8 +22,8 @@ from typing import Callable
 import numpy as np
 
 from ..atomic import atomic_path, write_json
-from ..checks import as_array
-from ..discretize import rk4_step
+from ..validation import as_array
+from ..model.discretize import rk4_step
 from ..errors import InputError
 from ..trajectory import Trajectory
 from .base import Controller, InputBox, KeepOuts, StepInfo

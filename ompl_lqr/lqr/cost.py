@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..checks import as_array, check_symmetric_psd
+from ..validation import as_array, check_symmetric_psd
 from ..errors import NotPositiveDefiniteError, ShapeError
 
 

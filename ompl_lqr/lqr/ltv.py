@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..checks import as_array
+from ..validation import as_array
 from ..errors import ShapeError, SolverError
 from .cost import QuadraticCost
 

@@ -33,7 +33,7 @@ from ..errors import OmplLqrError
 from ..model import RobotModel
 from ..scene import KeepOuts, Scene
 from . import legs as adapters
-from .checks import RobotBodies, flown_clearance
+from .acceptance import RobotBodies, flown_clearance
 from .margins import distinct_offsets, held_part_obstacles
 from .scenario import PartTask, Scenario
 from .timeline import PartEvents, Timeline

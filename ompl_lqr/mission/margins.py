@@ -2,7 +2,7 @@
 
 The planners (and the re-timing) model the robot as a ball about its base centre. Two additions to a
 leg's planning scene make their paths comfortable for the full body (the checks in
-:mod:`ompl_lqr.mission.checks` then verify it on the flown path):
+:mod:`ompl_lqr.mission.acceptance` then verify it on the flown path):
 
 * ``planning_margin``: the legs are planned with a ball of ``robot_radius + planning_margin``; the
   checks keep using ``robot_radius``, so the flown base clears every keep-out by about the margin

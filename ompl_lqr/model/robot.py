@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import resources
-from ..checks import as_array
+from ..validation import as_array
 from ..errors import InputError, ModelError
 from ..yamlfile import read_mapping
 from . import rotations as rot

@@ -9,7 +9,7 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..checks import as_array
+from ..validation import as_array
 from ..errors import InputError
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from ompl import base as ob
 
-from ..checks import as_array
+from ..validation import as_array
 from ..errors import InputError
 from ..trajectory import Trajectory
 from . import registry

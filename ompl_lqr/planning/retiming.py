@@ -34,8 +34,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..checks import as_array
-from ..discretize import DiscreteModel
+from ..validation import as_array
+from ..model.discretize import DiscreteModel
 from ..errors import InputError, PlanningError
 from ..lqr import dlqr
 from ..trajectory import Trajectory

@@ -25,7 +25,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..checks import as_array
+from ..validation import as_array
 from ..errors import InputError
 from .retiming import SetpointTracker, hover_setpoint, is_moving
 from .validity import smallest_length

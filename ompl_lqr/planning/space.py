@@ -17,7 +17,7 @@ and provides what LQR-RRT* needs:
 
 Which states are planned: for a robot, ``planned="base"`` (the paper: the base's 12 states, the
 arm held at a fixed configuration, the MPC commands the arm) uses the vectorised locked-arm rigid
-body of :mod:`ompl_lqr.planning.fastmodel`; ``planned="all"`` plans all 16 states on the full
+body of :mod:`ompl_lqr.model.batched`; ``planned="all"`` plans all 16 states on the full
 model (slow: one pinocchio call per row). Any :class:`~ompl_lqr.model.system.System` works.
 """
 from __future__ import annotations
@@ -27,12 +27,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..checks import as_array, check_symmetric_psd
-from ..discretize import series_discretization
+from ..validation import as_array, check_symmetric_psd
+from ..model.discretize import series_discretization
 from ..errors import InputError
 from ..lqr import dlqr
 from ..trajectory import Trajectory
-from .fastmodel import AffineBatch, LockedArmBase, LoopBatch, ProjectedSystem, batched_dynamics
+from ..model.batched import AffineBatch, LockedArmBase, LoopBatch, ProjectedSystem, batched_dynamics
 
 SETTINGS = ("dt", "steer_steps", "Q", "R", "reach_tolerance", "metric", "attitude_bin", "steer_model",
             "connect_steps")

@@ -19,7 +19,7 @@ import math
 import numpy as np
 from ompl import base as ob
 
-from ..checks import as_array
+from ..validation import as_array
 from ..errors import InputError
 
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..checks import as_array
+from ..validation import as_array
 from ..errors import InputError
 
 

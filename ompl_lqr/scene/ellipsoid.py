@@ -28,7 +28,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..checks import as_array, check_symmetric_psd
+from ..validation import as_array, check_symmetric_psd
 from ..errors import InputError, ShapeError
 from ._args import as_points, nonnegative, positive
 

@@ -18,7 +18,7 @@ import fcl
 import numpy as np
 import trimesh
 
-from ..checks import as_array
+from ..validation import as_array
 from ..errors import InputError, SceneError
 from ._args import as_points, nonnegative
 from .ellipsoid import EllipsoidSet, rotation_rpy

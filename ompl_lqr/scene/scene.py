@@ -16,7 +16,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr
                       model_validator)
 
 from .. import resources
-from ..checks import check_symmetric_psd
+from ..validation import check_symmetric_psd
 from ..errors import InputError, SceneError
 from ..yamlfile import read_mapping, validation_error
 from .ellipsoid import EllipsoidSet, Motion, ellipsoid_matrix

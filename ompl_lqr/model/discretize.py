@@ -15,8 +15,8 @@ from math import factorial
 import numpy as np
 from scipy.linalg import expm
 
-from .checks import as_array
-from .errors import InputError
+from ..validation import as_array
+from ..errors import InputError
 
 
 def rk4_step(f, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:

@@ -1,12 +1,12 @@
 """The mission's clearance check of the whole robot (base ball, arm links, carried part) and the
-planning scene's carried-part keep-outs (mission/checks.py, mission/margins.py)."""
+planning scene's carried-part keep-outs (mission/acceptance.py, mission/margins.py)."""
 from __future__ import annotations
 
 import fcl
 import numpy as np
 import pytest
 
-from ompl_lqr.mission.checks import RobotBodies, SphereCover, flown_clearance
+from ompl_lqr.mission.acceptance import RobotBodies, SphereCover, flown_clearance
 from ompl_lqr.mission.margins import distinct_offsets, held_part_obstacles
 from ompl_lqr.mission.scenario import Scenario
 from ompl_lqr.scene import EllipsoidSet, Inflation, KeepOuts, MeshKeepOuts, MeshObstacle
