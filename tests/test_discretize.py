@@ -62,3 +62,39 @@ def test_discrete_model_rejects_bad_step():
         DiscreteModel(double_integrator(), -0.1)
     with pytest.raises(InputError, match="method"):
         DiscreteModel(double_integrator(), 0.1, method="euler")
+
+
+def _pendulum_pair():
+    """The same nonlinear dynamics as a CasADi Function and as its numpy evaluation."""
+    import casadi as ca
+
+    x, u = ca.SX.sym("x", 2), ca.SX.sym("u", 1)
+    f = ca.Function("f", [x, u], [ca.vertcat(x[1], -ca.sin(x[0]) - 0.1 * x[1] * x[1] + u[0])])
+    return f, lambda z, w: np.asarray(f(z, w), float).ravel()
+
+
+def test_rk4_step_on_casadi_symbols_equals_the_numpy_step(rng):
+    """One arithmetic for numpy and CasADi: the SX step (and an MX one) evaluate to the numpy step."""
+    import casadi as ca
+
+    f, f_numpy = _pendulum_pair()
+    h = 0.1
+    for kind in (ca.SX, ca.MX):
+        x, u = kind.sym("x", 2), kind.sym("u", 1)
+        step = ca.Function("F", [x, u], [rk4_step(f, x, u, h)])
+        for _ in range(5):
+            x0, u0 = rng.normal(size=2), rng.normal(size=1)
+            np.testing.assert_allclose(np.asarray(step(x0, u0), float).ravel(), rk4_step(f_numpy, x0, u0, h),
+                                       rtol=0, atol=1e-12)
+
+
+def test_rk4_step_on_a_batch_equals_row_by_row(astrobee, rng):
+    """A row-wise f_batch on (m, n) rows: the batched step is the single-state step of every row."""
+    from ompl_lqr.model.batched import LockedArmBase
+
+    base = LockedArmBase(astrobee)
+    X = rng.normal(size=(7, 12)) * 0.3
+    U = rng.normal(size=(7, 6)) * 0.3
+    batch = rk4_step(base.f_batch, X, U, 0.1)
+    rows = np.array([rk4_step(base.f, x, u, 0.1) for x, u in zip(X, U)])
+    np.testing.assert_allclose(batch, rows, rtol=0, atol=1e-12)

@@ -1,6 +1,8 @@
 """Discretisation and linearisation (the paper's Eq. nonlinearequationdis and its appendix).
 
-* :func:`rk4_step`: one RK4 step of the nonlinear model, zero-order hold on u.
+* :func:`rk4_step`: one RK4 step of the nonlinear model, zero-order hold on u: the one RK4 of the
+  package, plain arithmetic, so the same function steps a numpy state, a batch of rows
+  (``f`` = a row-wise ``f_batch``) and CasADi symbols (``f`` = a ``casadi.Function`` or SX/MX maths).
 * :func:`rk4_jacobians`: the exact Jacobians of that step, chained through its four stages.
 * :func:`series_discretization`: the appendix's truncated series A_d = I + hA + h^2A^2/2 + ...
   (order 4 is what RK4 gives on a linear system).
@@ -19,8 +21,13 @@ from ..validation import as_array
 from ..errors import InputError
 
 
-def rk4_step(f, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
-    """x_{k+1} = x_k + h/6 (k1 + 2 k2 + 2 k3 + k4) with u held over the step."""
+def rk4_step(f, x, u, h: float):
+    """x_{k+1} = x_k + h/6 (k1 + 2 k2 + 2 k3 + k4) with u held over the step.
+
+    ``x``/``u``: a state and input (n,), (m,); rows (k, n), (k, m) with a row-wise ``f``; or CasADi
+    SX/MX expressions. Only ``+`` and ``*`` are used, so every kind gets the same floating-point
+    operations (the paper's Eq. nonlinearequationdis omits h inside the stages; this is the
+    classical RK4, x_k + h/2 k1 etc.)."""
     k1 = f(x, u)
     k2 = f(x + 0.5 * h * k1, u)
     k3 = f(x + 0.5 * h * k2, u)

@@ -22,8 +22,8 @@ function with four calls of ``f``. Called from Python, interpreted: ``f`` 38 us,
 step 27 us, Jacobians 80 us, compile 1.5 s at -O1); most of a single call is CasADi's Python
 overhead (~25 us), inside a mapped call the compiled step is 2.2 us and its Jacobians 32 us.
 
-Note that the paper's Eq. (nonlinearequationdis) omits h inside the stages (x_k + k1/2); the step
-here is the classical RK4, x_k + h/2 k1 etc.
+The RK4 step is :func:`.discretize.rk4_step` applied to CasADi symbols: the classical RK4 (the
+paper's Eq. (nonlinearequationdis) omits h inside the stages), the same arithmetic as the numpy step.
 """
 from __future__ import annotations
 
@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError, ModelError
+from .discretize import rk4_step
 from .layout import StateLayout
 
 _REVOLUTE = frozenset({"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"})
@@ -312,7 +313,7 @@ class SymbolicModel:
         """
         h = _check_step(h)
         x, u = self._symbols(ca.MX)
-        return ca.Function("F", [x, u], [_rk4_step(lambda z: self.f(z, u), x, h)], ["x", "u"], ["xnext"])
+        return ca.Function("F", [x, u], [rk4_step(self.f, x, u, h)], ["x", "u"], ["xnext"])
 
     def rk4_jacobians(self, h: float) -> ca.Function:
         """(x, u) -> (A_d, B_d) = dF/dx, dF/du of :meth:`rk4`, exact.
@@ -327,13 +328,13 @@ class SymbolicModel:
         x, u = self._symbols(ca.MX)
         seed_u = ca.horzcat(ca.MX.zeros(nu, nx), ca.MX.eye(nu))
 
-        def variational(z):
+        def variational(z, w):
             xs, sens = z[:, 0], z[:, 1:]
-            a, b = self.jacobians(xs, u)
-            return ca.horzcat(self.f(xs, u), a @ sens + b @ seed_u)
+            a, b = self.jacobians(xs, w)
+            return ca.horzcat(self.f(xs, w), a @ sens + b @ seed_u)
 
         start = ca.horzcat(x, ca.MX.eye(nx), ca.MX.zeros(nx, nu))
-        end = _rk4_step(variational, start, h)
+        end = rk4_step(variational, start, u, h)
         return ca.Function("F_jac", [x, u], [end[:, 1:nx + 1], end[:, nx + 1:]], ["x", "u"], ["A", "B"])
 
     def compiled_rk4(self, h: float, **options) -> tuple[ca.Function, ca.Function]:
@@ -357,15 +358,6 @@ class SymbolicModel:
     # ------------------------------------------------------------------ construction details
     def _symbols(self, kind):
         return kind.sym("x", self.nx), kind.sym("u", self.nu)
-
-
-def _rk4_step(rhs, z, h: float):
-    """z + h/6 (k1 + 2 k2 + 2 k3 + k4) for z' = rhs(z) (paper Eq. nonlinearequationdis)."""
-    k1 = rhs(z)
-    k2 = rhs(z + h / 2 * k1)
-    k3 = rhs(z + h / 2 * k2)
-    k4 = rhs(z + h * k3)
-    return z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def _jacobian_function(fun: ca.Function, name: str, nx: int, nu: int) -> ca.Function:
