@@ -7,7 +7,7 @@ from scipy.optimize import brentq
 
 from ompl_lqr.errors import InputError, NotFiniteError, NotPositiveDefiniteError, ShapeError
 from ompl_lqr.scene import EllipsoidSet, Motion, ellipsoid_matrix
-from ompl_lqr.scene.ellipsoid import rotation_rpy
+from ompl_lqr.model.rotations import rotation
 
 
 def random_set(rng, m=7, motions=()):
@@ -77,7 +77,7 @@ def grown_samples(rng, semi, rpy, Q2, n=20000):
     """Points of E + E(Q2): boundary of E plus boundary of the second ellipsoid (the extreme points)."""
     u = rng.normal(size=(n, 3))
     u /= np.linalg.norm(u, axis=1, keepdims=True)
-    R = rotation_rpy(rpy)
+    R = rotation(rpy)
     x = (u * semi) @ R.T
     w = rng.normal(size=(n, 3))
     w /= np.linalg.norm(w, axis=1, keepdims=True)

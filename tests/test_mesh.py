@@ -8,7 +8,7 @@ import trimesh
 from ompl_lqr import resources
 from ompl_lqr.errors import InputError, SceneError
 from ompl_lqr.scene import MeshKeepOuts, MeshObstacle, RobotGeometry
-from ompl_lqr.scene.ellipsoid import rotation_rpy
+from ompl_lqr.model.rotations import rotation
 
 BOXES = [((0.5, 0.5, 0.5), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
          ((0.2, 1.0, 0.4), (1.5, 0.3, -0.2), (0.3, -0.4, 0.8))]
@@ -16,7 +16,7 @@ BOXES = [((0.5, 0.5, 0.5), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
 
 def box_signed_distance(p, size, center, rpy):
     """Exact signed distance from points to a (rotated) solid box, in the box frame."""
-    q = (p - np.asarray(center)) @ rotation_rpy(rpy)  # world -> box frame: R' (p - c)
+    q = (p - np.asarray(center)) @ rotation(rpy)  # world -> box frame: R' (p - c)
     h = 0.5 * np.asarray(size)
     d = np.abs(q) - h
     outside = np.linalg.norm(np.maximum(d, 0.0), axis=1)

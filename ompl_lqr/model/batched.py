@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .rotations import rotation_entries
 
 
 class AffineBatch:
@@ -112,9 +113,7 @@ class LockedArmBase:
         cr, sr = np.cos(X[:, 3]), np.sin(X[:, 3])
         cp, sp = np.cos(X[:, 4]), np.sin(X[:, 4])
         cy, sy = np.cos(X[:, 5]), np.sin(X[:, 5])
-        R = ((cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
-             (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
-             (-sp, cp * sr, cp * cr))
+        R = rotation_entries(cr, sr, cp, sp, cy, sy)
         pd = (X[:, 6], X[:, 7], X[:, 8])
         rd, ptd, yd = X[:, 9], X[:, 10], X[:, 11]
         vl = tuple(R[0][i] * pd[0] + R[1][i] * pd[1] + R[2][i] * pd[2] for i in range(3))  # R' p_dot
@@ -173,24 +172,6 @@ def batched_fd_jacobians(f_batch, x: np.ndarray, u: np.ndarray, eps: float = 1e-
 
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def rotations_batch(eul: np.ndarray) -> np.ndarray:
-    """(m, 3, 3) R = Rz(yaw) Ry(pitch) Rx(roll) for (m, 3) ZYX Euler angles."""
-    cr, sr = np.cos(eul[:, 0]), np.sin(eul[:, 0])
-    cp, sp = np.cos(eul[:, 1]), np.sin(eul[:, 1])
-    cy, sy = np.cos(eul[:, 2]), np.sin(eul[:, 2])
-    R = np.empty((eul.shape[0], 3, 3))
-    R[:, 0, 0] = cy * cp
-    R[:, 0, 1] = cy * sp * sr - sy * cr
-    R[:, 0, 2] = cy * sp * cr + sy * sr
-    R[:, 1, 0] = sy * cp
-    R[:, 1, 1] = sy * sp * sr + cy * cr
-    R[:, 1, 2] = sy * sp * cr - cy * sr
-    R[:, 2, 0] = -sp
-    R[:, 2, 1] = cp * sr
-    R[:, 2, 2] = cp * cr
-    return R
 
 
 def batched_dynamics(system, *, check_affine: bool = True, rng_seed: int = 0):

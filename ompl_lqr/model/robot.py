@@ -197,9 +197,7 @@ class RobotModel:
         lay = self.layout
         roll, pitch, yaw = x[3], x[4], x[5]
         cr, sr, cp, sp, cy, sy = cos(roll), sin(roll), cos(pitch), sin(pitch), cos(yaw), sin(yaw)
-        R = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                      [-sp, cp * sr, cp * cr]])
+        R = np.array(rot.rotation_entries(cr, sr, cp, sp, cy, sy))
         dr, dp, dy = x[lay.attitude_rate]
         omega = np.array([dr - sp * dy, cr * dp + sr * cp * dy, -sr * dp + cr * cp * dy])
         vlin = R.T @ x[lay.linear_velocity]

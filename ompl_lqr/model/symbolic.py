@@ -37,6 +37,7 @@ import pinocchio as pin
 from ..errors import InputError, ModelError
 from .discretize import rk4_step
 from .layout import StateLayout
+from .rotations import rate_matrix, rotation
 
 _REVOLUTE = frozenset({"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"})
 _PRISMATIC = frozenset({"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"})
@@ -212,28 +213,11 @@ def ldl_solve(m, b):
     return ca.vertcat(*x)
 
 
-# ---------------------------------------------------------------------- Euler angles (SX)
-def euler_rotation(eul):
-    """R = Rz(yaw) Ry(pitch) Rx(roll), body to world (as :func:`.rotations.rotation`)."""
-    cr, sr, cp, sp, cy, sy = ca.cos(eul[0]), ca.sin(eul[0]), ca.cos(eul[1]), ca.sin(eul[1]), \
-        ca.cos(eul[2]), ca.sin(eul[2])
-    rx = ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, cr, -sr), ca.horzcat(0, sr, cr))
-    ry = ca.vertcat(ca.horzcat(cp, 0, sp), ca.horzcat(0, 1, 0), ca.horzcat(-sp, 0, cp))
-    rz = ca.vertcat(ca.horzcat(cy, -sy, 0), ca.horzcat(sy, cy, 0), ca.horzcat(0, 0, 1))
-    return rz @ ry @ rx
-
-
-def euler_rate_matrix(eul):
-    """E with omega_body = E eta_dot (as :func:`.rotations.rate_matrix`)."""
-    cr, sr, cp, sp = ca.cos(eul[0]), ca.sin(eul[0]), ca.cos(eul[1]), ca.sin(eul[1])
-    return ca.vertcat(ca.horzcat(1, 0, -sp), ca.horzcat(0, cr, sr * cp), ca.horzcat(0, -sr, cr * cp))
-
-
 # ---------------------------------------------------------------------- the model
 def _dynamics(tree: KinematicTree, layout: StateLayout, x, u, payload):
     """x_dot(x, u, payload) as an SX expression (the body of :attr:`SymbolicModel.f_payload`)."""
     eul, euldot = x[layout.attitude], x[layout.attitude_rate]
-    rot, rate = euler_rotation(eul), euler_rate_matrix(eul)
+    rot, rate = rotation(eul), rate_matrix(eul)
     v = ca.vertcat(rot.T @ x[layout.linear_velocity], rate @ euldot, x[layout.joint_rates])
     inertias = [ca.sparsify(ca.DM(i)) for i in tree.inertias]
     inertias[tree.payload_body] = inertias[tree.payload_body] + payload * ca.sparsify(

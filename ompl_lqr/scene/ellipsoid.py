@@ -28,6 +28,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..model.rotations import rotation
 from ..validation import as_array, check_symmetric_psd
 from ..errors import InputError, ShapeError
 from ._args import as_points, nonnegative, positive
@@ -35,21 +36,12 @@ from ._args import as_points, nonnegative, positive
 Array = np.ndarray
 
 
-def rotation_rpy(rpy: Sequence[float]) -> Array:
-    """Rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll): the ellipsoid's axes in world coordinates."""
-    r, p, y = (float(a) for a in rpy)
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
-
-
 def ellipsoid_matrix(semi_axes: Sequence[float], rpy: Sequence[float] = (0.0, 0.0, 0.0)) -> Array:
     """P = R diag(1 / a^2) R' of an ellipsoid with semi-axes ``a`` along the axes of R(rpy)."""
     a = as_array(semi_axes, "semi_axes", (3,))
     if np.any(a <= 0):
         raise InputError("semi_axes", semi_axes, "semi-axes must be positive (metres)")
-    R = rotation_rpy(as_array(rpy, "rpy", (3,)))
+    R = rotation(as_array(rpy, "rpy", (3,)))   # the ellipsoid's axes in world coordinates
     return R @ np.diag(1.0 / a**2) @ R.T
 
 

@@ -21,7 +21,8 @@ import trimesh
 from ..validation import as_array
 from ..errors import InputError, SceneError
 from ._args import as_points, nonnegative
-from .ellipsoid import EllipsoidSet, rotation_rpy
+from ..model.rotations import rotation
+from .ellipsoid import EllipsoidSet
 
 Array = np.ndarray
 
@@ -29,7 +30,7 @@ Array = np.ndarray
 def placement(center=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> Array:
     """4x4 homogeneous transform of a translation and roll/pitch/yaw."""
     T = np.eye(4)
-    T[:3, :3] = rotation_rpy(as_array(rpy, "rpy", (3,)))
+    T[:3, :3] = rotation(as_array(rpy, "rpy", (3,)))
     T[:3, 3] = as_array(center, "center", (3,))
     return T
 
