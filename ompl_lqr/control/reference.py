@@ -9,6 +9,7 @@ import numpy as np
 
 from ..validation import as_array
 from ..errors import InputError
+from ..model.state_map import StateMap
 from ..trajectory import Trajectory
 
 UNTIMED_KINDS = ("planned", "smoothed")
@@ -82,27 +83,25 @@ def full_state_reference(reference: Trajectory, robot, joint_targets=None) -> Tr
     returned unchanged (``joint_targets`` then overrides the arm's joint references if given).
     """
     lay = robot.layout
-    nb = lay.base_states.size
-    x = reference.x
+    base = StateMap.robot_base(lay)
+    nb, mb = base.states.size, base.inputs.size
+    x, u = reference.x, reference.u
     if x.shape[1] == robot.nx:
         full_x = x.copy()
     elif x.shape[1] == nb:
-        full_x = np.zeros((len(reference), robot.nx))
-        full_x[:, lay.base_states] = x
+        full_x = base.embed(x)
     else:
         raise InputError("reference.x", x.shape, f"need {robot.nx} (full) or {nb} (base) state columns")
     if joint_targets is not None:
         q = as_array(joint_targets, "joint_targets", (lay.n_joints,))
         full_x[:, lay.joints] = q
         full_x[:, lay.joint_rates] = 0.0
-    u = reference.u
     if u.shape[1] == robot.nu:
         full_u = u.copy()
-    elif u.shape[1] == lay.base_inputs.size:
-        full_u = np.zeros((len(reference), robot.nu))
-        full_u[:, lay.base_inputs] = u
+    elif u.shape[1] == mb:
+        full_u = base.embed_inputs(u)
     else:
-        raise InputError("reference.u", u.shape, f"need {robot.nu} (full) or {lay.base_inputs.size} (base) input columns")
+        raise InputError("reference.u", u.shape, f"need {robot.nu} (full) or {mb} (base) input columns")
     meta = dict(reference.meta)
     meta.setdefault("state_names", lay.state_names())
     meta["input_names"] = lay.input_names()

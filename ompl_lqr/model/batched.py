@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .rotations import rotation_entries
+from .state_map import StateMap
 
 
 class AffineBatch:
@@ -54,31 +55,31 @@ class LoopBatch:
 
 
 class ProjectedSystem:
-    """The planned coordinates of a bigger system: the others are held at ``x_fixed``/``u_fixed``.
+    """The planned coordinates of a bigger system: the others are held at ``x_fixed``/``u_fixed``
+    (``planned``, ``inputs``, ``x_fixed``, ``u_fixed``: a :class:`~.state_map.StateMap`, kept as
+    :attr:`state_map`).
 
     Only for systems without a dedicated reduced model: the held coordinates' own dynamics are
     ignored (their rates are not integrated)."""
 
     def __init__(self, system, planned, inputs, x_fixed, u_fixed):
         self.system = system
-        self.planned, self.inputs = np.asarray(planned), np.asarray(inputs)
-        self.x_fixed, self.u_fixed = np.asarray(x_fixed, float), np.asarray(u_fixed, float)
-        self.nx, self.nu = self.planned.size, self.inputs.size
+        self.state_map = StateMap(planned, inputs, x_fixed, u_fixed)
+        self.nx, self.nu = self.state_map.states.size, self.state_map.inputs.size
 
     def _embed(self, x, u):
-        xf, uf = self.x_fixed.copy(), self.u_fixed.copy()
-        xf[self.planned], uf[self.inputs] = x, u
-        return xf, uf
+        return self.state_map.embed(x), self.state_map.embed_inputs(u)
 
     def f(self, x, u):
-        return self.system.f(*self._embed(x, u))[self.planned]
+        return self.state_map.project(self.system.f(*self._embed(x, u)))
 
     def f_batch(self, X, U):
         return np.array([self.f(x, u) for x, u in zip(X, U)]).reshape(X.shape)
 
     def jacobians(self, x, u):
         A, B = self.system.jacobians(*self._embed(x, u))
-        return A[np.ix_(self.planned, self.planned)], B[np.ix_(self.planned, self.inputs)]
+        states, inputs = self.state_map.states, self.state_map.inputs
+        return A[np.ix_(states, states)], B[np.ix_(states, inputs)]
 
 
 class LockedArmBase:
