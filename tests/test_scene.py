@@ -8,9 +8,10 @@ import pytest
 import trimesh
 import yaml
 
+from ompl_lqr import resources
 from ompl_lqr.errors import SceneError
 from ompl_lqr.model import StateLayout
-from ompl_lqr.scene import Scene, pyramid_layout, shipped_scenes
+from ompl_lqr.scene import Inflation, Scene, pyramid_layout, shipped_scenes
 
 BASE = {
     "name": "unit",
@@ -130,6 +131,32 @@ def test_mesh_file_relative_to_scene(tmp_path):
     (tmp_path / "scene.yaml").write_text(yaml.safe_dump(doc))
     scene = Scene.from_yaml(tmp_path / "scene.yaml")
     assert not scene.keepouts.is_free([3.0, 0.0, 0.4]) and scene.keepouts.is_free([3.0, 0.0, 0.55])
+
+
+def test_load_takes_a_shipped_name_or_a_yaml_path(tmp_path):
+    shipped = Scene.load("printer_to_site")
+    own = tmp_path / "my_scene.yaml"
+    own.write_text(resources.scene_file("printer_to_site").read_text())
+    for spec in (own, str(own)):
+        scene = Scene.load(spec)
+        assert scene.name == shipped.name and scene.keepouts.names == shipped.keepouts.names
+    with pytest.raises(SceneError, match="cannot read"):            # a path is read, never looked up by name
+        Scene.load(tmp_path / "absent.yaml")
+
+
+def test_scene_and_scenario_share_one_header():
+    """Both schemas take their common fields and robot check from scene/schema.py's FileHeader."""
+    from ompl_lqr.mission.scenario import Scenario
+    from ompl_lqr.scene.schema import FileHeader
+
+    assert issubclass(Scene, FileHeader) and issubclass(Scenario, FileHeader)
+    for field in FileHeader.model_fields:
+        assert field in Scene.model_fields and field in Scenario.model_fields
+    scenario = Scenario.load()
+    assert scenario.inflation(0.05) == Inflation(scenario.robot_radius + 0.05, scenario.safety_factor, scenario.k_sigma)
+    with pytest.raises(SceneError, match="unknown robot") as err:
+        Scene.from_dict(with_change(("robot",), "no_such_robot"))
+    assert err.value.field == "robot"
 
 
 def test_unreadable_files(tmp_path):

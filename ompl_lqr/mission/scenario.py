@@ -12,6 +12,7 @@ naming the dotted field, e.g. ``structure.parts[3]``, and the offending value)::
     part: {semi_axes: [a, b, c], mass: 1.0}              # each part's physical ellipsoid [m] and mass [kg]
     robot_radius: 0.25                  # the base is a ball of this radius (planners' model)
     safety_factor: 1.2                  # the paper's P_obs safety factor: semi-axes times this, then + ball
+    k_sigma: 3.0                        # covariance confidence scale (these fields: scene/schema.py's FileHeader)
     planning_margin: 0.05               # legs planned with the ball + this; the carried part kept this clear
     structure: {layout: pyramid, base_center: [...], spacing: 0.3, levels: 3}   # or parts: [[x,y,z], ...]
     arm: {grasp: [0.785398, 0.0], retract: [0.0, 0.0], move_time: 3.0}
@@ -35,30 +36,22 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from .. import resources
 from ..errors import InputError, SceneError
-from ..scene import Bounds, EllipsoidSet, Inflation, KeepOuts, MeshKeepOuts, MeshObstacle, Pose, ellipsoid_matrix
+from ..scene import Bounds, EllipsoidSet, KeepOuts, MeshKeepOuts, MeshObstacle, Pose, ellipsoid_matrix
 from ..scene import pyramid_layout
+from ..scene.schema import Factor, FileHeader, Finite, NonNegative, Positive, PositiveVec3, Spec, Vec3
 from ..yamlfile import read_mapping, validation_error
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Vec3 = tuple[Finite, Finite, Finite]
-PositiveVec3 = tuple[Positive, Positive, Positive]
 DEFAULT_SCENARIO = "pyramid_assembly"
 COMFORT = 0.1          # base clearances above this [m] rank equal when choosing an approach yaw
 YAW_WEIGHT = 0.1       # [m / rad]: a turn away from approach.yaw costs this much clearance
 LAYER_TOLERANCE = 0.02  # parts whose centres differ by less than this in z share a layer [m]
 
 
-class _Spec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class PrinterSpec(_Spec):
+class PrinterSpec(Spec):
     """The 3D printer: a cube keep-out (edge ``size``) and the point where a printed part waits."""
 
     center: Vec3 = (0.0, 0.0, 0.0)
@@ -70,7 +63,7 @@ class PrinterSpec(_Spec):
         return MeshObstacle.box((self.size,) * 3, self.center, self.rpy, name="printer")
 
 
-class PartSpec(_Spec):
+class PartSpec(Spec):
     """Every part's physical ellipsoid (semi-axes along the world axes) and mass."""
 
     semi_axes: PositiveVec3 = (0.1, 0.1, 0.1)
@@ -80,7 +73,7 @@ class PartSpec(_Spec):
         return ellipsoid_matrix(self.semi_axes)
 
 
-class StructureSpec(_Spec):
+class StructureSpec(Spec):
     """Where the parts go, in assembly order: the pyramid helper's layout, or explicit ``parts``."""
 
     layout: Literal["pyramid", "explicit"] = "pyramid"
@@ -103,7 +96,7 @@ class StructureSpec(_Spec):
         return pyramid_layout(self.base_center, self.spacing, self.levels)
 
 
-class ArmSpec(_Spec):
+class ArmSpec(Spec):
     """Arm joint targets: ``grasp`` while holding a part (the paper's pi/4), ``retract`` otherwise."""
 
     grasp: tuple[Finite, ...] = (float(np.pi / 4), 0.0)
@@ -111,7 +104,7 @@ class ArmSpec(_Spec):
     move_time: Positive = 3.0   # seconds for an arm move (grasp, release)
 
 
-class ApproachSpec(_Spec):
+class ApproachSpec(Spec):
     """How the base meets a part: preferably with heading ``yaw`` (arm direction Rz(yaw) (-1, 0, 0)
     for the Astrobee arm), and, within a layer, the parts farthest along the arm direction first, so
     the parts already placed never stand between the base and the next one."""
@@ -123,7 +116,7 @@ class ApproachSpec(_Spec):
     yaw_candidates: Annotated[int, Field(ge=1, le=360)] = 24
 
 
-class RetimeSettings(_Spec):
+class RetimeSettings(Spec):
     """LQR re-timing of the smoothed path: the regulator's input weight (R = w I, Q = I) sets how
     briskly it flies; the set-point runs ``advance_tol`` ahead; ``final_tol`` ends the reference."""
 
@@ -133,7 +126,7 @@ class RetimeSettings(_Spec):
     dt: Positive = 0.1
 
 
-class PlannerSettings(_Spec):
+class PlannerSettings(Spec):
     name: str = "lqr_rrtstar"
     time_per_leg: Positive = 1.0        # planning budget per leg [s]
     retries: Annotated[int, Field(ge=0, le=5)] = 2   # re-plan with twice the budget when no exact solution
@@ -142,7 +135,7 @@ class PlannerSettings(_Spec):
     options: dict[str, Any] = {}        # problem: PlanningProblem.from_scene options; params: planner parameters
 
 
-class ControllerSettings(_Spec):
+class ControllerSettings(Spec):
     name: str = "nmpc"
     dt: Positive = 0.1
     horizon: Annotated[int, Field(ge=1, le=200)] = 10
@@ -150,23 +143,20 @@ class ControllerSettings(_Spec):
     options: dict[str, Any] = {}
 
 
-class ChecksSpec(_Spec):
+class ChecksSpec(Spec):
     placement_tolerance: Positive = 0.05  # |end-effector at release - part target| [m]
     clearance_step: Positive = 0.01       # densest spacing of clearance samples along a flown path [m]
 
 
-class Scenario(_Spec):
-    """A validated assembly scenario; build with :meth:`from_yaml`, :meth:`load` or :meth:`from_dict`."""
+class Scenario(FileHeader):
+    """A validated assembly scenario (the :class:`~ompl_lqr.scene.schema.FileHeader` fields, then the
+    ones below); build with :meth:`from_yaml`, :meth:`load` or :meth:`from_dict`."""
 
-    name: str
-    description: str = ""
-    robot: str = "astrobee_arm"
+    safety_factor: Factor = 1.2           # the header's field; a scenario's parts default to the paper's 1.2
     bounds: Bounds
     start: Pose
     printer: PrinterSpec
     part: PartSpec = PartSpec()
-    robot_radius: NonNegative = 0.25
-    safety_factor: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.2
     planning_margin: NonNegative = 0.05   # legs are planned with robot_radius + this, the carried part too (margins.py)
     structure: StructureSpec
     arm: ArmSpec = ArmSpec()
@@ -174,13 +164,6 @@ class Scenario(_Spec):
     planner: PlannerSettings = PlannerSettings()
     controller: ControllerSettings = ControllerSettings()
     checks: ChecksSpec = ChecksSpec()
-
-    @field_validator("robot")
-    @classmethod
-    def _robot_known(cls, robot: str) -> str:
-        if not resources.robot_file(robot).is_file():
-            raise ValueError(f"unknown robot {robot!r} (no {robot}.yaml in {resources.data_dir() / 'robots'})")
-        return robot
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -244,13 +227,9 @@ class Scenario(_Spec):
         """(n,) layer index of each part of :meth:`targets` (0 = bottom), by height."""
         return _layer_index(self.targets()[:, 2])
 
-    def inflation(self) -> Inflation:
-        return Inflation(robot_radius=self.robot_radius, safety_factor=self.safety_factor)
-
     def initial_keepouts(self, margin: float = 0.0) -> KeepOuts:
         """The keep-outs before any part is placed: the printer cube (``margin``: grow the ball by it)."""
-        inflation = Inflation(robot_radius=self.robot_radius + margin, safety_factor=self.safety_factor)
-        return KeepOuts.build(EllipsoidSet.empty(), MeshKeepOuts([self.printer.obstacle()]), inflation)
+        return KeepOuts.build(EllipsoidSet.empty(), MeshKeepOuts([self.printer.obstacle()]), self.inflation(margin))
 
     def tasks(self, robot) -> list["PartTask"]:
         """Where the base stands to grasp, place and retreat for each part (see the module doc).

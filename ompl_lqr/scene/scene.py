@@ -12,32 +12,24 @@ from typing import Annotated, Any
 
 import numpy as np
 import yaml
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr, ValidationError, field_validator,
-                      model_validator)
+from pydantic import BeforeValidator, PrivateAttr, ValidationError, field_validator, model_validator
 
 from .. import resources
 from ..validation import check_symmetric_psd
 from ..errors import InputError, SceneError
 from ..yamlfile import read_mapping, validation_error
 from .ellipsoid import EllipsoidSet, Motion, ellipsoid_matrix
-from .keepouts import Inflation, KeepOuts
+from .keepouts import KeepOuts
 from .mesh import MeshKeepOuts, MeshObstacle
+from .schema import FileHeader, Finite, Positive, PositiveVec3, Spec, Vec3
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-Vec3 = tuple[Finite, Finite, Finite]
-PositiveVec3 = tuple[Positive, Positive, Positive]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 # a per-axis magnitude written as one number (all axes) or a 3-vector
 Magnitudes = Annotated[PositiveVec3, BeforeValidator(lambda v: (v,) * 3 if isinstance(v, (int, float)) else v)]
 HALF_PI = float(np.pi / 2)
 
 
-class _Spec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class Box(_Spec):
+class Box(Spec):
     """An axis-aligned box ``low <= v <= high`` (element-wise)."""
 
     low: Vec3
@@ -58,7 +50,7 @@ def _symmetric_box(limit: tuple[float, float, float]) -> Box:
     return Box(low=tuple(-v for v in limit), high=tuple(limit))
 
 
-class Bounds(_Spec):
+class Bounds(Spec):
     """Bounds of the planned base state. ``velocity`` and ``attitude_rate`` are per-axis magnitudes
     (scalar or 3-vector); defaults are Astrobee's nominal flight mode (0.2 m/s, 10 deg/s)."""
 
@@ -89,7 +81,7 @@ class Bounds(_Spec):
         return np.concatenate([b.low for b in boxes]), np.concatenate([b.high for b in boxes])
 
 
-class Pose(_Spec):
+class Pose(Spec):
     """A base state: position [m], ZYX roll/pitch/yaw [rad], world velocity, Euler rates, arm joints."""
 
     position: Vec3
@@ -118,7 +110,7 @@ class Goal(Pose):
     tolerance: Positive | None = None  # position tolerance [m]; None lets the planner choose
 
 
-class MotionSpec(_Spec):
+class MotionSpec(Spec):
     """Either waypoints ``times`` + ``offsets`` (from the obstacle's ``center``) or a ``velocity``."""
 
     times: list[Finite] | None = None
@@ -141,7 +133,7 @@ class MotionSpec(_Spec):
                       self.extrapolate)
 
 
-class EllipsoidSpec(_Spec):
+class EllipsoidSpec(Spec):
     """A part: ``center`` and either ``semi_axes`` (+ ``rpy``) or a full ``P``; optional position
     ``covariance`` (tracking uncertainty) and ``motion``."""
 
@@ -177,7 +169,7 @@ class EllipsoidSpec(_Spec):
         return np.asarray(self.P) if self.P is not None else ellipsoid_matrix(self.semi_axes, self.rpy)
 
 
-class MeshSpec(_Spec):
+class MeshSpec(Spec):
     """A solid keep-out: a ``box`` (edge lengths) or a mesh ``file`` (relative to the scene file)."""
 
     name: str | None = None
@@ -199,34 +191,22 @@ class MeshSpec(_Spec):
         return MeshObstacle.from_file(base_dir / self.file, self.center, self.rpy, self.scale, name)
 
 
-class Obstacles(_Spec):
+class Obstacles(Spec):
     ellipsoids: list[EllipsoidSpec] = []
     meshes: list[MeshSpec] = []
 
 
-class Scene(_Spec):
-    """A validated scene. Build with :meth:`from_yaml`, :meth:`load` (shipped) or :meth:`from_dict`;
-    these also check that start and goal are inside the bounds and clear of every keep-out."""
+class Scene(FileHeader):
+    """A validated scene (the :class:`~.schema.FileHeader` fields, then the ones below). Build with
+    :meth:`load` (a shipped name or a YAML path), :meth:`from_yaml` or :meth:`from_dict`; these also
+    check that start and goal are inside the bounds and clear of every keep-out."""
 
-    name: str
-    description: str = ""
-    robot: str = "astrobee_arm"
     bounds: Bounds
     start: Pose
     goal: Goal
     obstacles: Obstacles = Obstacles()
-    robot_radius: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.25
-    safety_factor: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.0
-    k_sigma: Positive = 3.0
     planner: dict[str, Any] = {}
     controller: dict[str, Any] = {}
-
-    @field_validator("robot")
-    @classmethod
-    def _shipped_robot(cls, robot: str) -> str:
-        if not resources.robot_file(robot).is_file():
-            raise ValueError(f"unknown robot {robot!r} (no {robot}.yaml in {resources.data_dir() / 'robots'})")
-        return robot
 
     _base_dir: Path = PrivateAttr(default=Path("."))
     _keepouts: KeepOuts | None = PrivateAttr(default=None)
@@ -251,12 +231,17 @@ class Scene(_Spec):
         return cls.from_dict(doc, path.parent, str(path))
 
     @classmethod
-    def load(cls, name: str) -> "Scene":
-        """A shipped scene by name (``printer_to_site``, ...; see :func:`shipped_scenes`)."""
-        path = resources.scene_file(name)
-        if not path.is_file():
-            raise SceneError("scene", name, f"no shipped scene of that name (have {shipped_scenes()})")
-        return cls.from_yaml(path)
+    def load(cls, name_or_path: str | Path) -> "Scene":
+        """A YAML file (a path ending in .yaml/.yml, or any existing file) or a shipped scene by name
+        (``printer_to_site``, ...; see :func:`shipped_scenes`)."""
+        path = Path(name_or_path)
+        if path.suffix in (".yaml", ".yml") or path.is_file():
+            return cls.from_yaml(path)
+        shipped = resources.scene_file(str(name_or_path))
+        if not shipped.is_file():
+            raise SceneError("scene", str(name_or_path),
+                             f"no such file and no shipped scene of that name (have {shipped_scenes()})")
+        return cls.from_yaml(shipped)
 
     # ------------------------------------------------------------------ keep-outs
     @property
@@ -265,17 +250,6 @@ class Scene(_Spec):
         if self._keepouts is None:
             self._keepouts = self._build_keepouts()
         return self._keepouts
-
-    @property
-    def inflation(self) -> Inflation:
-        return Inflation(self.robot_radius, self.safety_factor, self.k_sigma)
-
-    def robot_geometry(self):
-        """The robot's URDF collision shapes (:class:`~ompl_lqr.scene.mesh.RobotGeometry`)."""
-        from ..model.robot import RobotDescription
-        from .mesh import RobotGeometry
-
-        return RobotGeometry.from_urdf(RobotDescription.from_yaml(resources.robot_file(self.robot)).urdf)
 
     def _build_keepouts(self) -> KeepOuts:
         specs = self.obstacles.ellipsoids
@@ -293,7 +267,7 @@ class Scene(_Spec):
             except SceneError as exc:
                 raise SceneError(f"obstacles.meshes[{i}].{exc.field}", exc.value, exc.reason) from None
         has_cov = any(s.covariance is not None for s in specs)
-        return KeepOuts.build(physical, MeshKeepOuts(meshes), self.inflation, cov.reshape(-1, 3, 3) if has_cov else None)
+        return KeepOuts.build(physical, MeshKeepOuts(meshes), self.inflation(), cov.reshape(-1, 3, 3) if has_cov else None)
 
     def _check_endpoints(self) -> None:
         horizon = self.keepouts.ellipsoids.end_time()
