@@ -6,7 +6,13 @@ File format (``.npz``, numpy's zip of arrays, written atomically):
   ``u``  (N, nu)    inputs; ``u[k]`` is held over [t[k], t[k+1]) (the last row repeats or is zero)
   ``meta``          a JSON string: ``kind`` (planned | smoothed | retimed | flown), ``state_names``,
                     ``input_names`` and free-form fields (robot, scene, planner, ...)
-A path without timing (a planner's or smoother's output) uses ``t`` = 0, 1, 2, ... and ``kind`` says so.
+
+Every file of a run has the system's full state and input columns (a robot's 16 states and 8
+inputs, also when only its 12 base states were planned); ``meta["planned_states"]`` lists the planned
+coordinates' indices where a planner was involved. A path without timing (a sampling planner's or the
+smoother's waypoints, kind planned or smoothed) is written by :func:`untimed_path`: ``t`` = 0, 1, 2, ...
+(``meta["timing"]`` = "none (waypoint index)"), the held coordinates at their fixed values, inputs
+zero. LQR-RRT*'s own planned trajectory is timed: its LQR steering at ``meta["dt"]``.
 """
 from __future__ import annotations
 
@@ -19,6 +25,8 @@ import numpy as np
 from .atomic import atomic_path
 from .validation import as_array
 from .errors import InputError
+
+UNTIMED = "none (waypoint index)"
 
 
 @dataclass
@@ -72,3 +80,17 @@ class Trajectory:
                 return cls(data["t"], data["x"], data["u"], json.loads(str(data["meta"])))
         except (OSError, KeyError, ValueError) as exc:
             raise InputError("trajectory file", str(path), f"cannot read a trajectory ({exc})") from None
+
+
+def untimed_path(states, state_map, kind: str, meta: dict | None = None, layout=None) -> Trajectory:
+    """Waypoints (M, d) of planned coordinates as an untimed Trajectory (module doc): full states
+    through ``state_map`` (a :class:`~ompl_lqr.model.state_map.StateMap`), zero inputs, ``t`` the
+    waypoint index; ``layout`` (a robot's StateLayout) adds the state and input names."""
+    states = np.atleast_2d(np.asarray(states, dtype=float))
+    n = len(states)
+    info = {"kind": kind, "timing": UNTIMED, "planned_states": state_map.states.tolist()}
+    if layout is not None:
+        info.update(state_names=layout.state_names(), input_names=layout.input_names())
+    info.update(meta or {})
+    info["kind"] = kind
+    return Trajectory(np.arange(n, dtype=float), state_map.embed(states), np.zeros((n, state_map.full_nu)), info)

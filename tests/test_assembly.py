@@ -14,18 +14,18 @@ from ompl_lqr.mission.legs import PlannedLeg, TrackedLeg, manipulation_reference
 from ompl_lqr.mission.report import write_outputs
 from ompl_lqr.mission.scenario import Scenario
 from ompl_lqr.mission.timeline import CARRIED, PLACED, WAITING
-from ompl_lqr.trajectory import Trajectory
+from ompl_lqr.model.state_map import StateMap
+from ompl_lqr.trajectory import Trajectory, untimed_path
 
 
 # ---------------------------------------------------------------------------- stand-ins
-def straight_plan(robot, scene, settings, *, seed, joints=None, x0=None):
+def straight_plan(robot, scene, settings, *, seed):
     """A timed move from start to goal (what a planner + re-timer would hand over): straight lines
     via points 0.35 m back (-y) from the start and from the goal, so the arm and the held part clear
-    the printer and the parts placed before (far rows first)."""
+    the printer and the parts placed before (far rows first); the arm held at the start's joints."""
     lay = robot.layout
     start, goal = scene.start.state(lay), scene.goal.state(lay)
-    if joints is not None:
-        start[lay.joints] = goal[lay.joints] = joints
+    goal[lay.joints] = start[lay.joints]
     back = np.zeros(robot.nx)
     back[lay.position] = (0.0, -0.35, 0.0)
     corners = [start, start + back, goal + back, goal]
@@ -36,11 +36,9 @@ def straight_plan(robot, scene, settings, *, seed, joints=None, x0=None):
         t = np.concatenate([t, t[-1] + piece.t[1:]])
         x, u = np.vstack([x, piece.x[1:]]), np.vstack([u, piece.u[1:]])
     ref = Trajectory(t, x, u, dict(pieces[0].meta))
-    base = ref.x[:, lay.base_states]
-    path = Trajectory(np.arange(len(base), dtype=float), base, np.zeros((len(base), 0)), {"kind": "planned"})
-    corner_states = base[ends + [len(base) - 1]]
-    smooth = Trajectory(np.arange(len(corner_states), dtype=float), corner_states, np.zeros((len(corner_states), 0)),
-                        {"kind": "smoothed"})
+    base, held = ref.x[:, lay.base_states], StateMap.robot_base(lay, start)
+    path = untimed_path(base, held, "planned", layout=lay)
+    smooth = untimed_path(base[ends + [len(base) - 1]], held, "smoothed", layout=lay)
     return PlannedLeg(path, smooth, ref, {"planning_time_s": 0.0, "tree_size": 1, "lqr_cost": 1.0,
                                           "smoothing_gain": 0.5, "settling_time_s": 3.0},
                       waypoints=ref.x[[0, -1]], waypoint_times=np.array([0.0, ref.duration]))

@@ -42,12 +42,12 @@ def test_bench_tiny_run_writes_database(tmp_path):
 def test_guarded_python_planner_crash_is_a_status(tmp_path):
     from ompl import tools as ot
 
-    from ompl_lqr.commands.plan import load_scene
     from ompl_lqr.planning.problem import PlanningProblem
+    from ompl_lqr.scene import Scene
 
     scene = tmp_path / "small_test.yaml"
     scene.write_text(yaml.safe_dump(SMALL_SCENE))
-    problem = PlanningProblem.from_scene(load_scene(str(scene)))
+    problem = PlanningProblem.from_scene(Scene.load(scene))
     p = problem.make_planner("lqr_rrtstar")
 
     def boom():

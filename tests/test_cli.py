@@ -30,3 +30,31 @@ def test_library_errors_become_one_line_messages(capsys):
     assert cli.main(["demo", "--robot", "no_such_robot"]) == 2
     err = capsys.readouterr().err
     assert "unknown robot" in err and "Traceback" not in err
+
+
+def test_the_library_never_imports_the_commands():
+    """Only cli.py (and the commands themselves) may import ompl_lqr.commands: the CLI sits on top."""
+    import ast
+    from pathlib import Path
+
+    import ompl_lqr
+
+    root = Path(ompl_lqr.__file__).parent
+    offenders = []
+    for path in root.rglob("*.py"):
+        rel = path.relative_to(root)
+        if rel.parts[0] == "commands" or rel == Path("cli.py"):
+            continue
+        package = ["ompl_lqr", *rel.parent.parts]
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):       # resolve "from ..commands import x" etc.
+                base = package[:len(package) - node.level + 1] if node.level else []
+                module = ".".join(base + ([node.module] if node.module else []))
+                names = [module] + [f"{module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            if any(n == "ompl_lqr.commands" or n.startswith("ompl_lqr.commands.") for n in names):
+                offenders.append(str(rel))
+    assert offenders == []

@@ -54,6 +54,13 @@ def test_plan_writes_every_file(scene_file, tmp_path):
     assert np.all(np.diff(rt.t) > 0) and rt.x.shape[1] == 16
     np.testing.assert_allclose(rt.x[-1, :3], Trajectory.load(out / "smoothed.npz").x[-1, :3], atol=5e-3)
     assert s["settling_time"] == pytest.approx(rt.meta["settling_time"])
+    # one convention for every file of the run: full states and inputs, the planned indices in meta
+    for name in ("path.npz", "smoothed.npz"):
+        traj = Trajectory.load(out / name)
+        assert traj.x.shape[1] == 16 and traj.u.shape[1] == 8 and len(traj.meta["state_names"]) == 16
+        assert traj.meta["planned_states"] == list(range(6)) + list(range(8, 14))
+        assert traj.meta["timing"] == "none (waypoint index)" and np.array_equal(traj.t, np.arange(len(traj)))
+        np.testing.assert_array_equal(traj.x[:, [6, 7, 14, 15]], 0.0)      # the arm held at the start's joints
 
 
 def test_plan_keeps_finished_steps_when_a_later_one_fails(scene_file, tmp_path, monkeypatch):

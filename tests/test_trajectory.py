@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from ompl_lqr.errors import InputError
-from ompl_lqr.trajectory import Trajectory
+from ompl_lqr.model.state_map import StateMap
+from ompl_lqr.trajectory import Trajectory, untimed_path
 
 
 def test_roundtrip_and_interpolation(tmp_path):
@@ -38,3 +39,18 @@ def test_atomic_write_keeps_old_file_on_failure_and_normal_permissions(tmp_path)
             raise RuntimeError("crash mid-write")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["r.txt"]
+
+
+def test_untimed_path_has_the_full_state_and_says_what_was_planned(astrobee, tmp_path):
+    lay = astrobee.layout
+    held = astrobee.hover_state(joints=(0.5, -0.25))
+    waypoints = np.arange(3 * 12, dtype=float).reshape(3, 12)
+    path = untimed_path(waypoints, StateMap.robot_base(lay, held), "smoothed", {"planner": "x"}, lay)
+    back = Trajectory.load(path.save(tmp_path / "smoothed.npz"))
+    assert back.kind == "smoothed" and back.meta["planner"] == "x" and back.meta["timing"] == "none (waypoint index)"
+    np.testing.assert_array_equal(back.t, [0.0, 1.0, 2.0])
+    np.testing.assert_array_equal(back.x[:, lay.base_states], waypoints)
+    np.testing.assert_array_equal(back.x[:, lay.joints], np.broadcast_to([0.5, -0.25], (3, 2)))
+    np.testing.assert_array_equal(back.u, np.zeros((3, 8)))
+    assert back.meta["planned_states"] == lay.base_states.tolist()
+    assert back.meta["state_names"] == lay.state_names() and back.meta["input_names"] == lay.input_names()

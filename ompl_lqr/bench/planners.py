@@ -279,10 +279,10 @@ def summarise(records: list[RunRecord], db_first: dict) -> dict:
 def _run_experiment(spec, objective: str, names: list[str], seed: int, max_time: float, runs: int,
                     log_path: Path) -> list[RunRecord]:
     """One Benchmark experiment on a freshly built problem; its records (paths included)."""
-    from ..commands.plan import load_scene
     from ..planning.problem import PlanningProblem
+    from ..scene.scene import Scene
 
-    scene = load_scene(spec)
+    scene = Scene.load(spec)
     exp = PlannerExperiment(PlanningProblem.from_scene(scene), scene.name, objective, names, seed)
     exp.run(max_time, runs, log_path)
     return exp.records
@@ -323,8 +323,8 @@ def run_benchmark(scenes: list[str], planners: list[str], max_time: float, runs:
     """The whole benchmark (module doc); returns {scene: summary table}; writes into ``out``.
     ``isolate``: every planner configuration runs in its own child process (:func:`run_isolated`;
     each starts from the same OMPL RNG state), logs ``<scene>-<objective>-<planner>.log``."""
-    from ..commands.plan import load_scene
     from ..planning.problem import PlanningProblem
+    from ..scene.scene import Scene
     from ..viz.planning_plots import plot_benchmark
 
     out = Path(out)
@@ -333,7 +333,7 @@ def run_benchmark(scenes: list[str], planners: list[str], max_time: float, runs:
     logs: list[Path] = []
     per_scene: dict = {}
     for spec in scenes:
-        scene = load_scene(spec)
+        scene = Scene.load(spec)
         records: list[RunRecord] = []
         for objective, names in group_by_objective(planners).items():
             groups = [[n] for n in names] if isolate else [names]

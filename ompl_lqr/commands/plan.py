@@ -29,13 +29,6 @@ def add_arguments(parser) -> None:
                         help="shortcut: seeded straight-line shortcuts (reproducible, default); ompl: PathSimplifier.simplifyMax; lqr: LQR-steer shortcuts")
 
 
-def load_scene(spec: str):
-    from ..scene.scene import Scene
-
-    path = Path(spec)
-    return Scene.from_yaml(path) if path.suffix in (".yaml", ".yml") or path.is_file() else Scene.load(spec)
-
-
 def planner_overrides(name: str, seed: int) -> dict:
     """Our Python planner takes the numpy seed; OMPL's planners use OMPL's (seeded by the CLI)."""
     from ..planning import registry
@@ -44,23 +37,23 @@ def planner_overrides(name: str, seed: int) -> dict:
 
 
 def path_trajectory(problem, result):
-    """The planner's output as a Trajectory (LQR-RRT*: its dense LQR trajectory; others: the path)."""
-    from ..trajectory import Trajectory
+    """The planner's output as a Trajectory (LQR-RRT*: its dense LQR trajectory; others: the
+    untimed path), full states either way (:func:`~ompl_lqr.trajectory.untimed_path`)."""
+    from ..trajectory import untimed_path
 
     if result.trajectory is not None:
         return result.trajectory
     space = problem.space
-    n = len(result.states)
-    return Trajectory(np.arange(n, dtype=float), space.embed(result.states), np.zeros((n, space.full_nu)),
-                      {"kind": "planned", "planner": result.planner, "timing": "none (waypoint index)",
-                       "planned_states": space.planned.tolist()})
+    return untimed_path(result.states, space.state_map, "planned", {"planner": result.planner},
+                        getattr(space.system, "layout", None))
 
 
 def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: int, smoother: str = "shortcut") -> dict:
     """The whole pipeline (module doc); returns the summary."""
     from ..planning.postprocess import PostprocessOptions, postprocess
     from ..planning.problem import PlanningProblem
-    from ..trajectory import Trajectory
+    from ..scene.scene import Scene
+    from ..trajectory import untimed_path
     from ..viz.planning_plots import plot_path_vs_smoothed, plot_retimed_vs_smoothed
 
     out = Path(out)
@@ -73,7 +66,7 @@ def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: i
         write_json(out / "summary.json", summary)
 
     try:
-        scene = load_scene(scene_spec)
+        scene = Scene.load(scene_spec)
         summary["scene"] = scene.name
         problem = PlanningProblem.from_scene(scene)
         result = problem.solve(planner, time=plan_time, **planner_overrides(planner, seed))
@@ -89,10 +82,8 @@ def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: i
         processed = postprocess(problem, result.states, rng=np.random.default_rng(seed),
                                 options=PostprocessOptions(smoother=smoother))
         sm, rt = processed.smoothing, processed.retiming
-        n = len(sm.path)
-        Trajectory(np.arange(n, dtype=float), problem.space.embed(sm.path), np.zeros((n, problem.space.full_nu)),
-                   {"kind": "smoothed", "method": sm.method, "timing": "none (waypoint index)",
-                    "planned_states": problem.space.planned.tolist()}).save(out / "smoothed.npz")
+        untimed_path(sm.path, problem.space.state_map, "smoothed", {"method": sm.method},
+                     getattr(problem.space.system, "layout", None)).save(out / "smoothed.npz")
         summary.update(smoothing=sm.summary(), smoothing_length_gain=sm.length_gain, smoothing_cost_gain=sm.cost_gain)
         done("smooth")
 

@@ -43,22 +43,12 @@ def _floats(text: str | None, field: str, n: int | None = None) -> np.ndarray | 
     return values
 
 
-def load_scene_keepouts(scene: str | None):
-    """The scene's keep-outs as inflated ellipsoids (meshes enclosed), or None."""
-    if scene is None or scene.lower() == "none":
-        return None, None
-    from ..scene.scene import Scene
-
-    path = Path(scene)
-    sc = Scene.from_yaml(path) if path.suffix in (".yaml", ".yml") or path.is_file() else Scene.load(scene)
-    return sc, sc.keepouts.as_ellipsoids()
-
-
 def run(args) -> int:
     from ..control import make_controller
     from ..control.reference import full_state_reference
     from ..control.simulator import simulate
     from ..model import RobotModel
+    from ..scene.scene import Scene
     from ..viz.control_plots import plot_tracking
 
     reference = Trajectory.load(args.trajectory)
@@ -68,7 +58,8 @@ def run(args) -> int:
     joints = _floats(args.joints, "--joints", robot.n_joints)
     reference = full_state_reference(reference, robot, joint_targets=joints)
     scene_name = args.scene if args.scene is not None else reference.meta.get("scene")
-    scene, ellipsoids = load_scene_keepouts(scene_name)
+    scene = None if scene_name is None or str(scene_name).lower() == "none" else Scene.load(scene_name)
+    ellipsoids = scene.keepouts.as_ellipsoids() if scene is not None else None   # meshes by enclosing ellipsoids
     settings = {"dt": args.dt}
     if ellipsoids is not None:
         settings["keepouts"] = ellipsoids

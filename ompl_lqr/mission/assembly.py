@@ -169,7 +169,7 @@ class AssemblyMission:
                 goal = task.pick_state if leg.kind == "to_printer" else task.place_state
                 joints = retract if leg.kind == "to_printer" else grasp
                 scene = self._leg_scene(leg, x, goal, keep, held=self._held_obstacles(leg, x, goal, keep))
-                planned = self.plan(robot, scene, sc.planner, seed=self.seed * 1000 + leg.index, joints=joints, x0=x)
+                planned = self.plan(robot, scene, sc.planner, seed=self.seed * 1000 + leg.index)
                 trajectories.update(planned=planned.planned, smoothed=planned.smoothed, retimed=planned.retimed)
                 leg.planning = dict(planned.stats)
                 if planned.waypoints is not None:
@@ -260,6 +260,7 @@ class AssemblyMission:
             },
             "robot_radius": sc.robot_radius + sc.planning_margin,
             "safety_factor": sc.safety_factor,
+            "k_sigma": sc.k_sigma,
             "planner": sc.planner.model_dump(mode="json"),
             "controller": sc.controller.model_dump(mode="json"),
         }

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import OmplLqrError, PlanningError
-from ..trajectory import Trajectory
+from ..trajectory import Trajectory, untimed_path
 
 
 @dataclass
@@ -37,11 +37,11 @@ class TrackedLeg:
 
 
 # ---------------------------------------------------------------------------- planning
-def plan_leg(robot, scene, settings, *, seed: int, joints=None, x0=None) -> PlannedLeg:
+def plan_leg(robot, scene, settings, *, seed: int) -> PlannedLeg:
     """Plan, smooth and re-time the base motion of one leg in ``scene`` (a :class:`~ompl_lqr.scene.Scene`
-    whose start/goal are the leg's). ``settings``: the scenario's PlannerSettings; ``seed``: the
-    smoother's random stream (the post-processing is reproducible); ``joints``: the arm angles held
-    during the leg (the scene's start joints); ``x0``: unused (the re-timing starts on the path)."""
+    whose start/goal are the leg's; the arm is held at the start's joints). ``settings``: the
+    scenario's PlannerSettings; ``seed``: the smoother's random stream (the post-processing is
+    reproducible). Every trajectory has the robot's full state (:func:`~ompl_lqr.trajectory.untimed_path`)."""
     from ..planning.postprocess import postprocess
     from ..planning.problem import PlanningProblem
 
@@ -60,9 +60,9 @@ def plan_leg(robot, scene, settings, *, seed: int, joints=None, x0=None) -> Plan
         raise PlanningError(f"planner {settings.name} found no exact solution in {settings.retries + 1} attempts "
                             f"({spent:.1f} s; last: {result.status}, tree of {result.tree_size} states)")
     states = np.asarray(result.states, dtype=float)
-    meta = {"robot": robot.name, "scene": scene.name, "planner": settings.name, "state_names":
-            [lay.state_names()[i] for i in lay.base_states]}
-    planned = result.trajectory if result.trajectory is not None else _untimed(states, "planned", meta)
+    meta = {"robot": robot.name, "scene": scene.name, "planner": settings.name}
+    full = problem.space.state_map
+    planned = result.trajectory if result.trajectory is not None else untimed_path(states, full, "planned", meta, lay)
     planned.meta.update(meta, kind="planned")
     goal = problem.goal  # the planner stops within its goal tolerance (~3 cm): end the path on the goal itself
     if np.linalg.norm(states[-1] - goal) > 1e-9:
@@ -72,7 +72,7 @@ def plan_leg(robot, scene, settings, *, seed: int, joints=None, x0=None) -> Plan
     if not retime.reached:
         raise PlanningError(f"LQR re-timing did not reach the goal ({retime.status} after {retime.steps} steps)")
     path = out.smoothing.path
-    smoothed = _untimed(path, "smoothed", meta)
+    smoothed = untimed_path(path, full, "smoothed", meta, lay)
     retimed = retime.trajectory
     retimed.meta.update(meta, kind="retimed", state_names=lay.state_names(), input_names=lay.input_names())
     stats = {"planner": settings.name, "status": result.status, "planning_time_s": spent, "attempts": attempt + 1,
@@ -95,12 +95,6 @@ def _postprocess_options(settings):
     rt = settings.retime
     return replace(default, smoother=default.smoother if settings.smoothing else "none", tracker_h=rt.dt,
                    retiming=replace(default.retiming, advance_tol=rt.advance_tol, final_tol=rt.final_tol))
-
-
-def _untimed(states: np.ndarray, kind: str, meta: dict) -> Trajectory:
-    """A path without timing: t = 0, 1, 2, ... and no inputs (the Trajectory convention)."""
-    states = np.atleast_2d(states)
-    return Trajectory(np.arange(len(states), dtype=float), states, np.zeros((len(states), 0)), {**meta, "kind": kind})
 
 
 # ---------------------------------------------------------------------------- control

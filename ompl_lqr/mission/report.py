@@ -5,8 +5,10 @@ Trajectory index (``index.json``): ``{"format": "ompl-lqr trajectory index v1", 
 one entry per finished leg with ``name``, ``index``, ``part``, ``kind``, ``t0`` (start on the
 mission clock [s]), ``duration`` and ``trajectories``: ``{kind: path}`` for the kinds written
 (``planned``, ``smoothed``, ``retimed``, ``flown``; paths relative to the output folder, each a
-:class:`~ompl_lqr.trajectory.Trajectory` ``.npz``). Planned and smoothed paths are untimed (t = 0,
-1, 2, ...); re-timed and flown ones are in seconds from the leg's start.
+:class:`~ompl_lqr.trajectory.Trajectory` ``.npz``, all with the robot's full state: the file
+convention of :mod:`ompl_lqr.trajectory`). Smoothed paths are untimed (t = 0, 1, 2, ...), so are
+planned ones except LQR-RRT*'s (its LQR steering, timed); re-timed and flown ones are in seconds from
+the leg's start.
 """
 from __future__ import annotations
 
