@@ -26,7 +26,3 @@ def seed_everything(seed: int) -> np.random.Generator:
     np.random.seed(seed % 2**32)
     return np.random.default_rng(seed)
 
-
-def ompl_seed() -> int | None:
-    """The seed OMPL was given in this process, if any."""
-    return _OMPL_SEED

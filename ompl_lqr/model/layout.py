@@ -69,17 +69,8 @@ class StateLayout:
         return np.r_[0:6, n : n + 6]
 
     @property
-    def arm_states(self) -> np.ndarray:
-        n = self.n_coords
-        return np.r_[6:n, n + 6 : 2 * n]
-
-    @property
     def base_inputs(self) -> np.ndarray:
         return np.arange(6)
-
-    @property
-    def joint_inputs(self) -> np.ndarray:
-        return np.arange(6, self.nu)
 
     def state_names(self) -> list[str]:
         coords = ["x", "y", "z", "roll", "pitch", "yaw"] + [f"q{i + 1}" for i in range(self.n_joints)]
