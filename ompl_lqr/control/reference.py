@@ -84,28 +84,23 @@ def full_state_reference(reference: Trajectory, robot, joint_targets=None) -> Tr
     """
     lay = robot.layout
     base = StateMap.robot_base(lay)
-    nb, mb = base.states.size, base.inputs.size
-    x, u = reference.x, reference.u
-    if x.shape[1] == robot.nx:
-        full_x = x.copy()
-    elif x.shape[1] == nb:
-        full_x = base.embed(x)
-    else:
-        raise InputError("reference.x", x.shape, f"need {robot.nx} (full) or {nb} (base) state columns")
+    full_x = _full_columns(reference.x, robot.nx, base.embed, base.states.size, "reference.x", "state")
     if joint_targets is not None:
         q = as_array(joint_targets, "joint_targets", (lay.n_joints,))
         full_x[:, lay.joints] = q
         full_x[:, lay.joint_rates] = 0.0
-    if u.shape[1] == robot.nu:
-        full_u = u.copy()
-    elif u.shape[1] == mb:
-        full_u = base.embed_inputs(u)
-    else:
-        raise InputError("reference.u", u.shape, f"need {robot.nu} (full) or {mb} (base) input columns")
-    meta = dict(reference.meta)
-    meta.setdefault("state_names", lay.state_names())
-    meta["input_names"] = lay.input_names()
+    full_u = _full_columns(reference.u, robot.nu, base.embed_inputs, base.inputs.size, "reference.u", "input")
+    meta = {**reference.meta, "state_names": lay.state_names(), "input_names": lay.input_names()}
     return Trajectory(reference.t.copy(), full_x, full_u, meta)
+
+
+def _full_columns(rows: np.ndarray, n_full: int, embed, n_base: int, field: str, what: str) -> np.ndarray:
+    """``rows`` with the full width: a copy if it has it, embedded if it has the base's."""
+    if rows.shape[1] == n_full:
+        return rows.copy()
+    if rows.shape[1] == n_base:
+        return embed(rows)
+    raise InputError(field, rows.shape, f"need {n_full} (full) or {n_base} (base) {what} columns")
 
 
 def inputs_for_motion(system, xs: np.ndarray, xdots: np.ndarray, tol: float = 1e-6) -> np.ndarray:
