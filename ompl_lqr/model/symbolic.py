@@ -16,7 +16,7 @@ every other function has it fixed at :attr:`SymbolicModel.payload` (:meth:`Symbo
 gives a model with another one without rebuilding the dynamics).
 
 Measured on the shipped robots (16 states, 8 inputs; 2 shared cores, medians; docs/symbolic.md):
-building takes 30 ms; ``f`` has 1111 SX operations, ``jacobians`` 9252; the RK4 step is an MX
+building takes 30 ms; ``f`` has 1113 SX operations, ``jacobians`` 9258; the RK4 step is an MX
 function with four calls of ``f``. Called from Python, interpreted: ``f`` 38 us, ``jacobians``
 67 us, RK4 step 35 us, RK4 Jacobians 255 us (compiled with :meth:`SymbolicModel.compiled_rk4`:
 step 27 us, Jacobians 80 us, compile 1.5 s at -O1); most of a single call is CasADi's Python
