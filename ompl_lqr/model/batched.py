@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .rotations import rotation_entries
+from .state_map import StateMap
 
 
 class AffineBatch:
@@ -53,31 +55,31 @@ class LoopBatch:
 
 
 class ProjectedSystem:
-    """The planned coordinates of a bigger system: the others are held at ``x_fixed``/``u_fixed``.
+    """The planned coordinates of a bigger system: the others are held at ``x_fixed``/``u_fixed``
+    (``planned``, ``inputs``, ``x_fixed``, ``u_fixed``: a :class:`~.state_map.StateMap`, kept as
+    :attr:`state_map`).
 
     Only for systems without a dedicated reduced model: the held coordinates' own dynamics are
     ignored (their rates are not integrated)."""
 
     def __init__(self, system, planned, inputs, x_fixed, u_fixed):
         self.system = system
-        self.planned, self.inputs = np.asarray(planned), np.asarray(inputs)
-        self.x_fixed, self.u_fixed = np.asarray(x_fixed, float), np.asarray(u_fixed, float)
-        self.nx, self.nu = self.planned.size, self.inputs.size
+        self.state_map = StateMap(planned, inputs, x_fixed, u_fixed)
+        self.nx, self.nu = self.state_map.states.size, self.state_map.inputs.size
 
     def _embed(self, x, u):
-        xf, uf = self.x_fixed.copy(), self.u_fixed.copy()
-        xf[self.planned], uf[self.inputs] = x, u
-        return xf, uf
+        return self.state_map.embed(x), self.state_map.embed_inputs(u)
 
     def f(self, x, u):
-        return self.system.f(*self._embed(x, u))[self.planned]
+        return self.state_map.project(self.system.f(*self._embed(x, u)))
 
     def f_batch(self, X, U):
         return np.array([self.f(x, u) for x, u in zip(X, U)]).reshape(X.shape)
 
     def jacobians(self, x, u):
         A, B = self.system.jacobians(*self._embed(x, u))
-        return A[np.ix_(self.planned, self.planned)], B[np.ix_(self.planned, self.inputs)]
+        states, inputs = self.state_map.states, self.state_map.inputs
+        return A[np.ix_(states, states)], B[np.ix_(states, inputs)]
 
 
 class LockedArmBase:
@@ -112,9 +114,7 @@ class LockedArmBase:
         cr, sr = np.cos(X[:, 3]), np.sin(X[:, 3])
         cp, sp = np.cos(X[:, 4]), np.sin(X[:, 4])
         cy, sy = np.cos(X[:, 5]), np.sin(X[:, 5])
-        R = ((cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
-             (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
-             (-sp, cp * sr, cp * cr))
+        R = rotation_entries(cr, sr, cp, sp, cy, sy)
         pd = (X[:, 6], X[:, 7], X[:, 8])
         rd, ptd, yd = X[:, 9], X[:, 10], X[:, 11]
         vl = tuple(R[0][i] * pd[0] + R[1][i] * pd[1] + R[2][i] * pd[2] for i in range(3))  # R' p_dot
@@ -173,24 +173,6 @@ def batched_fd_jacobians(f_batch, x: np.ndarray, u: np.ndarray, eps: float = 1e-
 
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def rotations_batch(eul: np.ndarray) -> np.ndarray:
-    """(m, 3, 3) R = Rz(yaw) Ry(pitch) Rx(roll) for (m, 3) ZYX Euler angles."""
-    cr, sr = np.cos(eul[:, 0]), np.sin(eul[:, 0])
-    cp, sp = np.cos(eul[:, 1]), np.sin(eul[:, 1])
-    cy, sy = np.cos(eul[:, 2]), np.sin(eul[:, 2])
-    R = np.empty((eul.shape[0], 3, 3))
-    R[:, 0, 0] = cy * cp
-    R[:, 0, 1] = cy * sp * sr - sy * cr
-    R[:, 0, 2] = cy * sp * cr + sy * sr
-    R[:, 1, 0] = sy * cp
-    R[:, 1, 1] = sy * sp * sr + cy * cr
-    R[:, 1, 2] = sy * sp * cr - cy * sr
-    R[:, 2, 0] = -sp
-    R[:, 2, 1] = cp * sr
-    R[:, 2, 2] = cp * cr
-    return R
 
 
 def batched_dynamics(system, *, check_affine: bool = True, rng_seed: int = 0):

@@ -16,14 +16,14 @@ every other function has it fixed at :attr:`SymbolicModel.payload` (:meth:`Symbo
 gives a model with another one without rebuilding the dynamics).
 
 Measured on the shipped robots (16 states, 8 inputs; 2 shared cores, medians; docs/symbolic.md):
-building takes 30 ms; ``f`` has 1111 SX operations, ``jacobians`` 9252; the RK4 step is an MX
+building takes 30 ms; ``f`` has 1113 SX operations, ``jacobians`` 9258; the RK4 step is an MX
 function with four calls of ``f``. Called from Python, interpreted: ``f`` 38 us, ``jacobians``
 67 us, RK4 step 35 us, RK4 Jacobians 255 us (compiled with :meth:`SymbolicModel.compiled_rk4`:
 step 27 us, Jacobians 80 us, compile 1.5 s at -O1); most of a single call is CasADi's Python
 overhead (~25 us), inside a mapped call the compiled step is 2.2 us and its Jacobians 32 us.
 
-Note that the paper's Eq. (nonlinearequationdis) omits h inside the stages (x_k + k1/2); the step
-here is the classical RK4, x_k + h/2 k1 etc.
+The RK4 step is :func:`.discretize.rk4_step` applied to CasADi symbols: the classical RK4 (the
+paper's Eq. (nonlinearequationdis) omits h inside the stages), the same arithmetic as the numpy step.
 """
 from __future__ import annotations
 
@@ -35,7 +35,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError, ModelError
+from .discretize import rk4_step
 from .layout import StateLayout
+from .rotations import rate_matrix, rotation
 
 _REVOLUTE = frozenset({"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"})
 _PRISMATIC = frozenset({"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"})
@@ -211,28 +213,11 @@ def ldl_solve(m, b):
     return ca.vertcat(*x)
 
 
-# ---------------------------------------------------------------------- Euler angles (SX)
-def euler_rotation(eul):
-    """R = Rz(yaw) Ry(pitch) Rx(roll), body to world (as :func:`.rotations.rotation`)."""
-    cr, sr, cp, sp, cy, sy = ca.cos(eul[0]), ca.sin(eul[0]), ca.cos(eul[1]), ca.sin(eul[1]), \
-        ca.cos(eul[2]), ca.sin(eul[2])
-    rx = ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, cr, -sr), ca.horzcat(0, sr, cr))
-    ry = ca.vertcat(ca.horzcat(cp, 0, sp), ca.horzcat(0, 1, 0), ca.horzcat(-sp, 0, cp))
-    rz = ca.vertcat(ca.horzcat(cy, -sy, 0), ca.horzcat(sy, cy, 0), ca.horzcat(0, 0, 1))
-    return rz @ ry @ rx
-
-
-def euler_rate_matrix(eul):
-    """E with omega_body = E eta_dot (as :func:`.rotations.rate_matrix`)."""
-    cr, sr, cp, sp = ca.cos(eul[0]), ca.sin(eul[0]), ca.cos(eul[1]), ca.sin(eul[1])
-    return ca.vertcat(ca.horzcat(1, 0, -sp), ca.horzcat(0, cr, sr * cp), ca.horzcat(0, -sr, cr * cp))
-
-
 # ---------------------------------------------------------------------- the model
 def _dynamics(tree: KinematicTree, layout: StateLayout, x, u, payload):
     """x_dot(x, u, payload) as an SX expression (the body of :attr:`SymbolicModel.f_payload`)."""
     eul, euldot = x[layout.attitude], x[layout.attitude_rate]
-    rot, rate = euler_rotation(eul), euler_rate_matrix(eul)
+    rot, rate = rotation(eul), rate_matrix(eul)
     v = ca.vertcat(rot.T @ x[layout.linear_velocity], rate @ euldot, x[layout.joint_rates])
     inertias = [ca.sparsify(ca.DM(i)) for i in tree.inertias]
     inertias[tree.payload_body] = inertias[tree.payload_body] + payload * ca.sparsify(
@@ -312,7 +297,7 @@ class SymbolicModel:
         """
         h = _check_step(h)
         x, u = self._symbols(ca.MX)
-        return ca.Function("F", [x, u], [_rk4_step(lambda z: self.f(z, u), x, h)], ["x", "u"], ["xnext"])
+        return ca.Function("F", [x, u], [rk4_step(self.f, x, u, h)], ["x", "u"], ["xnext"])
 
     def rk4_jacobians(self, h: float) -> ca.Function:
         """(x, u) -> (A_d, B_d) = dF/dx, dF/du of :meth:`rk4`, exact.
@@ -327,13 +312,13 @@ class SymbolicModel:
         x, u = self._symbols(ca.MX)
         seed_u = ca.horzcat(ca.MX.zeros(nu, nx), ca.MX.eye(nu))
 
-        def variational(z):
+        def variational(z, w):
             xs, sens = z[:, 0], z[:, 1:]
-            a, b = self.jacobians(xs, u)
-            return ca.horzcat(self.f(xs, u), a @ sens + b @ seed_u)
+            a, b = self.jacobians(xs, w)
+            return ca.horzcat(self.f(xs, w), a @ sens + b @ seed_u)
 
         start = ca.horzcat(x, ca.MX.eye(nx), ca.MX.zeros(nx, nu))
-        end = _rk4_step(variational, start, h)
+        end = rk4_step(variational, start, u, h)
         return ca.Function("F_jac", [x, u], [end[:, 1:nx + 1], end[:, nx + 1:]], ["x", "u"], ["A", "B"])
 
     def compiled_rk4(self, h: float, **options) -> tuple[ca.Function, ca.Function]:
@@ -357,15 +342,6 @@ class SymbolicModel:
     # ------------------------------------------------------------------ construction details
     def _symbols(self, kind):
         return kind.sym("x", self.nx), kind.sym("u", self.nu)
-
-
-def _rk4_step(rhs, z, h: float):
-    """z + h/6 (k1 + 2 k2 + 2 k3 + k4) for z' = rhs(z) (paper Eq. nonlinearequationdis)."""
-    k1 = rhs(z)
-    k2 = rhs(z + h / 2 * k1)
-    k3 = rhs(z + h / 2 * k2)
-    k4 = rhs(z + h * k3)
-    return z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def _jacobian_function(fun: ca.Function, name: str, nx: int, nu: int) -> ca.Function:
