@@ -7,13 +7,15 @@ A controller tracks a reference :class:`~ompl_lqr.trajectory.Trajectory` at a fi
     u, info = ctrl.step(t, x)          # info: StepInfo (solve time, iterations, status, margins)
 
 Controllers are not subclassed per problem: a problem is a :class:`TrackingProblem` made of small
-objects (the discrete model, :class:`TrackingWeights`, :class:`InputBox`, :class:`KeepOuts`), built
-from common settings by :func:`tracking_problem`. Every controller accepts these settings:
+objects (the discrete model, :class:`TrackingWeights`, :class:`InputBox`, the keep-out constraints
+:class:`~ompl_lqr.control.constraints.EllipsoidConstraints`), built from common settings by
+:func:`tracking_problem`. Every controller accepts these settings:
 
   ``dt`` (0.1 s), ``weights`` (TrackingWeights or dict of its fields), ``limits``
   (ActuatorLimits, default ``robot.limits``; ``None`` means unlimited), ``keepouts`` (an
-  EllipsoidSet on the base position, or a scene's ``KeepOuts`` whose ``as_ellipsoids()`` is used;
-  default none), ``linearization`` ("series" | "rk4" | "zoh", default "series").
+  EllipsoidSet on the base position, or a scene's ``KeepOuts`` whose ``as_ellipsoids()`` is used, or
+  ready EllipsoidConstraints; default none), ``linearization`` ("series" | "rk4" | "zoh", default
+  "series").
 
 Registering a controller (in its own module, e.g. ``ompl_lqr/control/nmpc.py``)::
 
@@ -36,6 +38,7 @@ from ..validation import as_array, check_symmetric_psd
 from ..model.discretize import DiscreteModel
 from ..errors import InputError
 from ..model.limits import ActuatorLimits
+from .constraints import EllipsoidConstraints
 
 STATUSES = ("ok", "fallback", "failed", "timeout")
 
@@ -148,77 +151,6 @@ class InputBox:
         return bool(np.all(u >= self.lower - tol) and np.all(u <= self.upper + tol))
 
 
-@dataclass(frozen=True)
-class KeepOuts:
-    """Ellipsoidal keep-outs (an :class:`~ompl_lqr.scene.ellipsoid.EllipsoidSet`, or anything with
-    ``values(points, t)``, ``centers_at(t, n)`` and ``P``) on the state entries ``position`` (the base
-    centre by default). ``values`` >= 0 is free."""
-
-    ellipsoids: object = None
-    position: slice = field(default_factory=lambda: slice(0, 3))
-
-    def __len__(self) -> int:
-        return 0 if self.ellipsoids is None else len(self.ellipsoids)
-
-    def positions(self, xs: np.ndarray) -> np.ndarray:
-        return np.atleast_2d(xs)[:, self.position]
-
-    def values(self, xs: np.ndarray, times) -> np.ndarray:
-        """(N, M) constraint values of states ``xs`` (N, nx) at ``times`` (N,)."""
-        xs = np.atleast_2d(xs)
-        if not len(self):
-            return np.zeros((xs.shape[0], 0))
-        t = np.broadcast_to(np.asarray(times, dtype=float), (xs.shape[0],))
-        t_arg = t if getattr(self.ellipsoids, "has_motion", False) else None
-        return np.atleast_2d(self.ellipsoids.values(self.positions(xs), t_arg))
-
-    def min_value(self, xs: np.ndarray, times) -> float:
-        v = self.values(xs, times)
-        return float(v.min()) if v.size else float("inf")
-
-    def linearized(self, p_bar: np.ndarray, times) -> tuple[np.ndarray, np.ndarray]:
-        """First-order Taylor of h(p) = (p-c)'P(p-c) - 1 about p_bar (N, 3): h ~ h(p_bar) + G (p - p_bar).
-
-        Returns (h (N, M), G (N, M, 3)).
-        """
-        p_bar = np.atleast_2d(p_bar)
-        n = p_bar.shape[0]
-        if not len(self):
-            return np.zeros((n, 0)), np.zeros((n, 0, 3))
-        t = np.broadcast_to(np.asarray(times, dtype=float), (n,))
-        has_motion = getattr(self.ellipsoids, "has_motion", False)
-        centers = self.ellipsoids.centers_at(t if has_motion else None, n)
-        d = p_bar[:, None, :] - centers
-        Pd = np.einsum("mij,nmj->nmi", self.ellipsoids.P, d)
-        h = np.einsum("nmi,nmi->nm", d, Pd) - 1.0
-        return h, 2.0 * Pd
-
-    def supporting_halfspaces(self, p_bar: np.ndarray, times, level: float = 0.0):
-        """Half-spaces G (p - q) + h(q) >= level inside {h >= level}: the tangent of h at q, where q is
-        p_bar (N, 3) where it is outside the level set, else p_bar moved radially (in the ellipsoid's
-        metric) onto the level surface. Linearising at a point inside an ellipsoid gives a half-space
-        cutting deep into the free set (often an infeasible QP); the radial projection is the tightest
-        supporting plane in that direction.
-
-        Returns (h(q) (N, M), G (N, M, 3), q (N, M, 3)).
-        """
-        p_bar = np.atleast_2d(p_bar)
-        n = p_bar.shape[0]
-        if not len(self):
-            return np.zeros((n, 0)), np.zeros((n, 0, 3)), np.zeros((n, 0, 3))
-        t = np.broadcast_to(np.asarray(times, dtype=float), (n,))
-        has_motion = getattr(self.ellipsoids, "has_motion", False)
-        centers = np.asarray(self.ellipsoids.centers_at(t if has_motion else None, n))
-        d = p_bar[:, None, :] - centers
-        quad = np.einsum("nmi,mij,nmj->nm", d, self.ellipsoids.P, d)
-        inside = quad < 1.0 + level
-        scale = np.where(inside, np.sqrt((1.0 + level) / np.maximum(quad, 1e-12)), 1.0)
-        d = d * scale[..., None]
-        Pd = np.einsum("mij,nmj->nmi", self.ellipsoids.P, d)
-        h = np.einsum("nmi,nmi->nm", d, Pd) - 1.0
-        return h, 2.0 * Pd, centers + d
-
-
 @dataclass
 class TrackingProblem:
     """What every tracking controller is built from."""
@@ -227,7 +159,7 @@ class TrackingProblem:
     model: DiscreteModel
     weights: TrackingWeights
     inputs: InputBox
-    keepouts: KeepOuts
+    keepouts: EllipsoidConstraints
 
     @property
     def dt(self) -> float:
@@ -248,9 +180,6 @@ class TrackingProblem:
 
         A, B = self.model.jacobians(x_end, u_end)
         return dlqr(A, B, self.weights.Q, self.weights.R)
-
-    def terminal_weight(self, x_end: np.ndarray, u_end: np.ndarray) -> np.ndarray:
-        return self.weights.QN if self.weights.QN is not None else self.terminal_lqr(x_end, u_end).S
 
 
 _UNSET = object()
@@ -273,12 +202,12 @@ def tracking_problem(system, *, dt: float = 0.1, weights=None, limits=_UNSET, ke
     if limits is _UNSET:
         limits = getattr(system, "limits", None)
     inputs = InputBox.from_limits(limits, system.nu)
-    if isinstance(keepouts, KeepOuts):
+    if isinstance(keepouts, EllipsoidConstraints):
         keep = keepouts
     else:
         if hasattr(keepouts, "as_ellipsoids"):   # a scene's combined checker: meshes as enclosing ellipsoids
             keepouts = keepouts.as_ellipsoids()
-        keep = KeepOuts(keepouts, keepout_position)
+        keep = EllipsoidConstraints(keepouts, keepout_position)
     return TrackingProblem(system, model, weights, inputs, keep)
 
 
@@ -319,12 +248,7 @@ def _load_lazy_modules() -> dict[str, str]:
     for mod in LAZY_MODULES:
         try:
             importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:   # the module exists but something it imports is missing
-                failed[mod] = f"{type(exc).__name__}: {exc}"
-            else:
-                failed[mod] = "not written yet"
-        except Exception as exc:  # a broken module must not hide the working controllers
+        except Exception as exc:  # a broken module (or a missing dependency) must not hide the working controllers
             failed[mod] = f"{type(exc).__name__}: {exc}"
     return failed
 

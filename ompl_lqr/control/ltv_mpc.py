@@ -13,8 +13,9 @@ sampled every dt (x_ref,k, u_ref,k). With (A_k, B_k, g_k) the model linearised a
 
 The keep-out row is the first-order Taylor expansion of h(p) = (p-c)'P(p-c) - 1 about q_mk: the
 predicted position pbar_k (the previous solution, shifted; the reference on the first step), moved
-radially onto the level set h = margin when it lies inside (:meth:`KeepOuts.supporting_halfspaces`:
-the tangent at an interior point cuts deep into the free set and made the QP infeasible). h is
+radially onto the level set h = margin when it lies inside
+(:meth:`EllipsoidConstraints.supporting_halfspaces`: the tangent at an interior point cuts deep
+into the free set and made the QP infeasible). h is
 convex, so the half-space lies inside the free set. The slack s (exact L1 penalty: zero whenever
 the hard QP is feasible with multipliers below the penalty, checked in the tests) keeps the QP
 feasible when the linearised model cannot leave the half-spaces in time; ``slack_max`` caps it.

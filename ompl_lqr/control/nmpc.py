@@ -438,12 +438,12 @@ class NonlinearMPC(Controller):
         the solvers once (logged) and raise the slot count. Centres and shapes are NLP parameters,
         so new positions, shapes and motions all take effect at the next step; the keep-out
         multipliers of the warm start are reset."""
-        from .base import KeepOuts
+        from .constraints import EllipsoidConstraints
 
         position = self.problem.keepouts.position
         if hasattr(keepouts, "as_ellipsoids"):
             keepouts = keepouts.as_ellipsoids()
-        keep = keepouts if isinstance(keepouts, KeepOuts) else KeepOuts(keepouts, position)
+        keep = keepouts if isinstance(keepouts, EllipsoidConstraints) else EllipsoidConstraints(keepouts, position)
         self.problem.keepouts = keep
         if len(keep) > self.keepout_slots:
             log.info("%s: %d keep-outs > %d slots: rebuilding the solver", self.name, len(keep), self.keepout_slots)

@@ -26,7 +26,8 @@ from ..validation import as_array
 from ..model.discretize import rk4_step
 from ..errors import InputError
 from ..trajectory import Trajectory
-from .base import Controller, InputBox, KeepOuts, StepInfo
+from .base import Controller, InputBox, StepInfo
+from .constraints import EllipsoidConstraints
 from .reference import check_timed
 
 log = logging.getLogger(__name__)
@@ -159,7 +160,8 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
     controller's step. ``limits``: ActuatorLimits for saturation (default ``plant.limits``).
     ``disturbance``: a constant (nu,) generalised force or ``d(t, x) -> (nu,)``. ``state_noise``:
     standard deviations (scalar or (nx,)) of Gaussian noise on the state the controller sees, drawn
-    from ``rng``. ``keepouts``: an EllipsoidSet (or KeepOuts) to log the true margins against.
+    from ``rng``. ``keepouts``: an EllipsoidSet (or EllipsoidConstraints) to log the true margins
+    against.
     """
     check_timed(reference)
     nx, nu = plant.nx, plant.nu
@@ -177,7 +179,7 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
     n_steps = int(np.ceil(duration / dt - 1e-9))
     x = reference.x[0].copy() if x0 is None else as_array(x0, "x0", (nx,)).copy()
     box = InputBox.from_limits(getattr(plant, "limits", None) if limits is None else limits, nu)
-    keep = keepouts if isinstance(keepouts, KeepOuts) else KeepOuts(keepouts)
+    keep = keepouts if isinstance(keepouts, EllipsoidConstraints) else EllipsoidConstraints(keepouts)
     noise = None
     if state_noise is not None:
         noise = np.broadcast_to(as_array(state_noise, "state_noise"), (nx,)).copy()
