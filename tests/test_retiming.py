@@ -1,62 +1,18 @@
-"""LQR re-timing: settling-time definition on known responses, the closed loop through waypoints on
-the double integrator and the robot (12 planned base states, arm held), dense keep-out checks."""
+"""LQR re-timing: the closed loop through waypoints on the double integrator and the robot (12
+planned base states, arm held), set-points independent of the sampling density, the retries around
+a keep-out, the step budget and the re-timed cost."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
+from ompl_lqr.control.setpoint import SetpointTracker
 from ompl_lqr.model.discretize import DiscreteModel
-from ompl_lqr.errors import InputError
 from ompl_lqr.model.examples import double_integrator
-from ompl_lqr.model.system import DynamicsFunction
-from ompl_lqr.planning.retiming import (PlannedStateMap, RetimingOptions, SetpointTracker, dense_clearance,
-                                        densify, retime_path, settling_time, trajectory_cost)
+from ompl_lqr.model.state_map import StateMap
+from ompl_lqr.planning.retiming import RetimingOptions, densify, retime_path, trajectory_cost
+from ompl_lqr.scene.clearance import densify_polyline, polyline_clearance
 from ompl_lqr.scene.ellipsoid import EllipsoidSet
-
-
-# ---------------------------------------------------------------- settling time on known responses
-def test_settling_time_first_order():
-    tau = 0.7
-    t = np.linspace(0.0, 10.0, 20001)
-    y = 1.0 - np.exp(-t / tau)
-    ts = settling_time(t, y[:, None], [1.0], atol=0.0)
-    assert ts == pytest.approx(tau * np.log(50.0), abs=1e-5)
-
-
-def test_settling_time_critically_damped_double_integrator():
-    """Closed loop u = -w^2 (p - 1) - 2 w v on p'' = u: p(t) = 1 - (1 + w t) e^{-w t}; the 2 % settling
-    time solves (1 + w T) e^{-w T} = 0.02 (w T = 5.834...). Simulated with our RK4 at h = 1 ms."""
-    w = 2.0
-    closed = DynamicsFunction(lambda x, u: np.array([x[1], -w * w * (x[0] - 1.0) - 2 * w * x[1]]), 2, 1)
-    model = DiscreteModel(closed, 1e-3)
-    xs = model.rollout([0.0, 0.0], np.zeros((8000, 1)))
-    t = np.arange(len(xs)) * 1e-3
-    exact = brentq(lambda T: (1 + w * T) * np.exp(-w * T) - 0.02, 0.1, 10.0)
-    assert exact * w == pytest.approx(5.8339, abs=1e-3)
-    assert settling_time(t, xs, [1.0, 0.0], channels=[0], atol=0.0) == pytest.approx(exact, abs=2e-6)
-
-
-def test_settling_time_oscillation_uses_the_last_exit():
-    t = np.linspace(0, 20, 40001)
-    zeta, wn = 0.2, 1.5
-    wd = wn * np.sqrt(1 - zeta**2)
-    y = 1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * t))
-    ts = settling_time(t, y[:, None], [1.0], atol=0.0)
-    after = t >= ts + 1e-3
-    assert np.all(np.abs(y[after] - 1) <= 0.02)
-    assert np.any(np.abs(y[(t < ts) & (t > ts - 0.05)] - 1) > 0.0199)   # it was just outside before
-    assert ts > 4.0 / (zeta * wn) * 0.8   # near the envelope estimate 4 / (zeta wn) = 13.3 s
-
-
-def test_settling_time_never_settled_is_inf_and_floor_band():
-    t = np.linspace(0, 1, 11)
-    assert settling_time(t, t[:, None], [2.0]) == float("inf")
-    # a channel that does not move is judged by the absolute floor, not by a zero-width band
-    x = np.column_stack([1 - np.exp(-5 * t), np.full_like(t, 0.003)])
-    assert np.isfinite(settling_time(t, x, [1.0, 0.0], atol=0.01))
-    with pytest.raises(InputError, match="fraction"):
-        settling_time(t, x, [1.0, 0.0], fraction=2.0)
 
 
 # ---------------------------------------------------------------- re-timing
@@ -89,8 +45,7 @@ def test_retime_double_integrator_reaches_goal():
     xs = tracker.model.rollout(traj.x[0], traj.u[:-1])
     np.testing.assert_allclose(xs, traj.x, atol=1e-9)
     # the response follows the path: never far from the polyline of waypoints (look-ahead bound)
-    from ompl_lqr.planning.smoothing import interpolate_polyline
-    dense = interpolate_polyline(path[:, :2], 0.01)
+    dense = densify_polyline(path[:, :2], 0.01)
     dist = np.min(np.linalg.norm(traj.x[:, None, :2] - dense[None], axis=2), axis=1)
     assert dist.max() < 0.25
 
@@ -105,7 +60,7 @@ def test_retime_schedule_advances_on_time():
 
 
 def test_retime_robot_base_path_arm_held(astrobee):
-    smap = PlannedStateMap.robot_base(astrobee, joints=[0.3, -0.2])
+    smap = StateMap.robot_base(astrobee.layout, astrobee.hover_state((0, 0, 0), (0, 0, 0), [0.3, -0.2]))
     base = np.zeros((3, 12))
     base[1, :3], base[2, :3] = [0.4, 0.2, 0.0], [0.8, 0.2, 0.1]
     base[2, 5] = 0.3                                           # yaw at the goal
@@ -120,27 +75,6 @@ def test_retime_robot_base_path_arm_held(astrobee):
     assert np.all(traj.u[:-1] >= astrobee.limits.lower - 1e-12)
 
 
-def test_planned_state_map_round_trip(astrobee):
-    smap = PlannedStateMap.robot_base(astrobee, joints=[0.1, 0.2])
-    s = np.arange(24.0).reshape(2, 12)
-    x = smap.embed(s)
-    assert x.shape == (2, 16)
-    np.testing.assert_array_equal(smap.project(x), s)
-    np.testing.assert_array_equal(x[:, 6:8], [[0.1, 0.2]] * 2)
-
-
-def test_dense_clearance_matches_brute_force():
-    keep = EllipsoidSet.from_semi_axes([[1.0, 0.0, 0.0]], [[0.3, 0.2, 0.4]])
-    P = np.array([[0.0, 0.25, 0.0], [2.0, 0.25, 0.0], [2.0, 1.0, 0.0]])
-    rep = dense_clearance(P, keep)
-    assert rep.free and rep.resolution == pytest.approx(0.05)
-    # brute force: 1 mm steps, plain loop over the same clearance bound
-    pts = [p + s * (q - p) for p, q in zip(P[:-1], P[1:]) for s in np.linspace(0, 1, 2001)]
-    brute = min(float(keep.clearance(np.asarray(x))) for x in pts)
-    assert rep.min_clearance == pytest.approx(brute, abs=2e-3)
-    assert not dense_clearance(np.array([[0.0, 0.1, 0.0], [2.0, 0.1, 0.0]]), keep).free
-
-
 def test_retime_around_a_keepout_stays_clear():
     keep = EllipsoidSet.from_semi_axes([[1.0, 0.0, 0.0]], [[0.3, 0.3, 0.3]])
     di = double_integrator(3)
@@ -150,7 +84,7 @@ def test_retime_around_a_keepout_stays_clear():
     res = retime_path(tracker, path, RetimingOptions(channels=(0, 1, 2), advance_tol=0.5, spacing=0.1),
                       keepouts=keep)
     assert res.min_clearance >= 0.0
-    assert res.min_clearance == pytest.approx(dense_clearance(res.trajectory.x[:, :3], keep).min_clearance)
+    assert res.min_clearance == pytest.approx(polyline_clearance(res.trajectory.x[:, :3], keep).minimum)
     assert res.reached
 
 
@@ -167,20 +101,6 @@ def test_trajectory_cost_matches_loop():
 
 
 # ---------------------------------------------------------------- density-independent set-points, budget
-def test_hover_setpoint_keeps_unlisted_coordinates_and_zeroes_rates():
-    from ompl_lqr.planning.retiming import hover_setpoint
-    x = np.arange(1.0, 17.0)                     # 16-state robot layout: 8 coordinates, 8 rates
-    start = -np.ones(16)
-    r = hover_setpoint(x, (0, 1, 2))             # only positions listed
-    np.testing.assert_array_equal(r[:8], x[:8])  # attitude and joints kept (they used to become 0)
-    np.testing.assert_array_equal(r[8:], 0.0)
-    r = hover_setpoint(x, (0, 1, 2), hold=start)
-    np.testing.assert_array_equal(r[:3], x[:3])
-    np.testing.assert_array_equal(r[3:8], start[3:8])   # unlisted coordinates held at the start value
-    np.testing.assert_array_equal(r[8:], 0.0)
-    np.testing.assert_array_equal(hover_setpoint(x, None), x)
-
-
 def test_simplify_polyline_against_brute_force_distance():
     from ompl_lqr.planning.retiming import simplify_polyline
     rng = np.random.default_rng(3)
@@ -199,10 +119,9 @@ def test_simplify_polyline_against_brute_force_distance():
 
 def test_retiming_does_not_depend_on_sampling_density():
     """The same polyline sampled every 1 cm or only at its corners gives the same re-timed cost."""
-    from ompl_lqr.planning.smoothing import interpolate_polyline
     tracker = di_tracker()
     corners = np.array([[0, 0, 0, 0], [1, 0, 0, 0], [1, 1, 0, 0], [2, 1, 0, 0]], float)
-    dense = interpolate_polyline(corners, 0.01, (0, 1))
+    dense = densify_polyline(corners, 0.01, channels=(0, 1))
     dense[1:-1, 2:] = 0.3                        # velocities along the dense path are ignored (hover set-points)
     opts = RetimingOptions(channels=(0, 1), spacing=0.05)
     a = retime_path(tracker, corners, opts)
@@ -219,18 +138,6 @@ def test_retiming_step_budget_is_a_clear_failure():
     res = retime_path(tracker, np.array([[0.0, 0.0], [5.0, 0.0]]), RetimingOptions(channels=(0,), max_steps=20))
     assert not res.reached and res.status == "step_budget" and res.steps == 20
     assert len(res.trajectory) == 21
-
-
-def test_gain_cache_key_bins_only_the_given_channels():
-    di = double_integrator(1)
-    exact = SetpointTracker(di, h=0.05)
-    binned = SetpointTracker(di, h=0.05, gain_channels=(1,), gain_resolution=0.1)
-    refs = [np.array([p, 0.0]) for p in np.linspace(0, 1, 50)]
-    for r in refs:
-        exact.gain(r)
-        binned.gain(r)
-    assert len(exact._gains) == 50 and len(binned._gains) == 1
-    np.testing.assert_allclose(binned.gain(refs[7]), exact.gain(refs[7]))   # affine model: same K
 
 
 def test_track_reference_follows_a_timed_trajectory():

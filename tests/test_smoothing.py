@@ -7,9 +7,10 @@ import pytest
 
 from ompl_lqr.errors import InputError
 from ompl_lqr.model.examples import double_integrator
-from ompl_lqr.planning.retiming import SetpointTracker
-from ompl_lqr.planning.smoothing import (PolylineCheck, interpolate_polyline, lqr_shortcut, ompl_shortcut,
-                                         path_length, to_ompl_path, from_ompl_path, tracker_steer)
+from ompl_lqr.control.setpoint import SetpointTracker
+from ompl_lqr.planning.smoothing import (PolylineCheck, lqr_shortcut, ompl_shortcut, path_length, to_ompl_path,
+                                         from_ompl_path, tracker_steer)
+from ompl_lqr.scene.clearance import densify_polyline
 from ompl_lqr.scene.ellipsoid import EllipsoidSet
 
 CENTERS = np.array([[1.0, 0.0, 0.0], [2.2, 0.6, 0.0]])
@@ -37,7 +38,7 @@ def jagged_path(rng, n=30):
     """From (0,0,0) over the obstacles' side to (3,0,0), a noisy zig-zag that stays free."""
     base = np.array([[0, 0, 0], [0.5, 0.9, 0.2], [1.0, 0.9, -0.2], [1.6, 0.0, 0.6], [2.2, 0.0, 0.75],
                      [2.7, 0.2, 0.2], [3.0, 0.0, 0.0]], float)
-    P = interpolate_polyline(base, 0.12)
+    P = densify_polyline(base, 0.12)
     P[1:-1] += rng.normal(0, 0.04, P[1:-1].shape)
     return P
 
@@ -146,7 +147,7 @@ def test_lqr_shortcut_never_accepts_through_a_keepout(keepouts):
     _, _, check, steer = di_setup(keepouts)
     around = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.5, 0.0, 0.7], [1.5, 0.0, 0.7], [1.5, 0.0, 0.0],
                        [1.9, 0.0, 0.0]])
-    P = with_velocity(interpolate_polyline(around, 0.1))
+    P = with_velocity(densify_polyline(around, 0.1))
     assert brute_force_free(P[:, :3])
     res = lqr_shortcut(P, steer, check, rng=np.random.default_rng(0), iterations=80, channels=(0, 1, 2))
     assert brute_force_free(res.path[:, :3])

@@ -21,8 +21,10 @@ every part placed before it), and reported separately:
 The flown states are re-sampled by linear interpolation of the full state so that between
 consecutive samples no checked point (base centre, sphere centres, end-effector) moves more than
 ``step`` metres (nor more than a quarter of the smallest keep-out length, so a thin keep-out cannot
-hide between two samples). The minimum signed clearance [m] per body and keep-out is reported;
-positive means that body never touched that keep-out.
+hide between two samples). The minimum signed clearance [m] per body and keep-out is reported
+(a :class:`~ompl_lqr.scene.clearance.ClearanceReport`); positive means that body never touched that
+keep-out. The clearance queries (point, ball and robot-mesh tests) are those of
+``ompl_lqr/scene/clearance.py``; this module knows the robot: which bodies, where they are.
 """
 from __future__ import annotations
 
@@ -32,11 +34,11 @@ import fcl
 import numpy as np
 
 from ..errors import InputError
-from ..scene import EllipsoidSet, KeepOuts, MeshKeepOuts
+from ..scene import KeepOuts
+from ..scene.clearance import (ClearanceReport, ball_profiles, is_moving, point_profiles, polyline_clearance,
+                               robot_mesh_profiles, sampling_step, subdivide)
 from ..scene.mesh import RobotGeometry
 from ..trajectory import Trajectory
-
-BODIES = ("base", "arm", "part")
 
 
 # ---------------------------------------------------------------------------- robot model for the checks
@@ -117,71 +119,7 @@ class RobotBodies:
         return cls("base_link", RobotGeometry(()), SphereCover((), np.zeros((0, 3)), np.zeros(0)))
 
 
-# ---------------------------------------------------------------------------- the report
-@dataclass(frozen=True)
-class ClearanceReport:
-    per_body: dict             # body (base | arm | part) -> {keep-out name -> minimum clearance [m]}
-    samples: int               # states checked
-
-    @property
-    def per_keepout(self) -> dict:
-        """keep-out -> minimum over the bodies."""
-        out: dict = {}
-        for per in self.per_body.values():
-            for name, value in per.items():
-                out[name] = min(out.get(name, np.inf), value)
-        return out
-
-    def body_minimum(self, body: str) -> float:
-        return min(self.per_body.get(body, {}).values(), default=float("inf"))
-
-    @property
-    def minimum(self) -> float:
-        return min((self.body_minimum(b) for b in self.per_body), default=float("inf"))
-
-    @property
-    def closest(self) -> str | None:
-        per = self.per_keepout
-        return min(per, key=per.get) if per else None
-
-    @property
-    def closest_body(self) -> str | None:
-        bodies = [b for b in self.per_body if self.per_body[b]]
-        return min(bodies, key=self.body_minimum) if bodies else None
-
-    @property
-    def ok(self) -> bool:
-        return self.minimum > 0.0
-
-    def as_dict(self) -> dict:
-        d = {"min_clearance_m": _finite(self.minimum), "closest_keepout": self.closest,
-             "closest_body": self.closest_body, "clear": self.ok, "samples": self.samples,
-             "per_keepout_m": {k: _finite(v) for k, v in self.per_keepout.items()}}
-        for body in BODIES:
-            d[f"{body}_m"] = _finite(self.body_minimum(body)) if body in self.per_body else None
-        d["per_body_m"] = {b: {k: _finite(v) for k, v in per.items()} for b, per in self.per_body.items()}
-        return d
-
-
 # ---------------------------------------------------------------------------- sampling
-def dense_positions(positions: np.ndarray, step: float) -> np.ndarray:
-    """``positions`` (N, 3) with points inserted so neighbours are at most ``step`` apart."""
-    positions = np.atleast_2d(np.asarray(positions, dtype=float))
-    if len(positions) < 2:
-        return positions
-    seg = np.linalg.norm(np.diff(positions, axis=0), axis=1)
-    return _subdivide(positions, np.maximum(1, np.ceil(seg / step).astype(int)))
-
-
-def _subdivide(rows: np.ndarray, pieces: np.ndarray) -> np.ndarray:
-    """``rows`` (N, d) with ``pieces[i] - 1`` linearly interpolated rows inserted after row i."""
-    out = [rows[:1]]
-    for a, b, n in zip(rows[:-1], rows[1:], pieces):
-        s = np.arange(1, n + 1)[:, None] / n
-        out.append(a + s * (b - a))
-    return np.vstack(out)
-
-
 @dataclass
 class _Points:
     """World positions of the checked points at each dense state."""
@@ -204,19 +142,23 @@ def _points(robot, states: np.ndarray, bodies: RobotBodies, position) -> _Points
     return _Points(base, spheres, ee, placements)
 
 
-def dense_states(robot, states: np.ndarray, bodies: RobotBodies, step: float, position=slice(0, 3)) -> _Points:
+def dense_states(robot, states: np.ndarray, bodies: RobotBodies, step: float, position=slice(0, 3),
+                 times=None) -> tuple[_Points, np.ndarray | None]:
     """The checked points at ``states`` re-sampled so that no checked point moves more than ``step``
-    between neighbours (states interpolated linearly; module doc)."""
+    between neighbours (states, and ``times`` if given, interpolated linearly; module doc)."""
     states = np.atleast_2d(np.asarray(states, dtype=float))
     coarse = _points(robot, states, bodies, position)
     if len(states) < 2:
-        return coarse
+        return coarse, times
     tracked = np.concatenate([coarse.base[:, None], coarse.spheres, coarse.ee[:, None]], axis=1)
     moved = np.linalg.norm(np.diff(tracked, axis=0), axis=2).max(axis=1)
     pieces = np.maximum(1, np.ceil(moved / step).astype(int))
     if (pieces == 1).all():
-        return coarse
-    return _points(robot, _subdivide(states, pieces), bodies, position)
+        return coarse, times
+    if times is None:
+        return _points(robot, subdivide(states, pieces), bodies, position), None
+    dense, dense_t = subdivide(states, pieces, times)
+    return _points(robot, dense, bodies, position), dense_t
 
 
 # ---------------------------------------------------------------------------- the check
@@ -224,57 +166,16 @@ def flown_clearance(flown: Trajectory, keepouts: KeepOuts, step: float = 0.01, p
                     robot=None, bodies: RobotBodies | None = None, carried=None) -> ClearanceReport:
     """Minimum clearance per body and keep-out along ``flown`` (module doc). Without ``robot`` only
     the base ball is checked; ``carried``: the held part's semi-axes (None when nothing is held)."""
-    step = min(float(step), 0.25 * keepouts.smallest_length()) if len(keepouts.names) else float(step)
+    step = sampling_step(keepouts, at_most=step)
+    times = flown.t if is_moving(keepouts) else None
     if robot is None:
-        points = dense_positions(flown.x[:, position], step)
-        return ClearanceReport({"base": _base(points, keepouts)}, int(len(points)))
+        return polyline_clearance(flown.x[:, position], keepouts, times, resolution=step)
     bodies = bodies if bodies is not None else RobotBodies.from_robot(robot)
-    pts = dense_states(robot, flown.x, bodies, step, position)
-    per = {"base": _base(pts.base, keepouts)}
+    pts, t = dense_states(robot, flown.x, bodies, step, position, times)
+    profiles = {"base": point_profiles(keepouts, pts.base, t)}
     if len(bodies.cover):
-        per["arm"] = _arm(pts, bodies, keepouts)
+        arm = ball_profiles(keepouts, pts.spheres, bodies.cover.radii, t, meshes=False)
+        profiles["arm"] = {**arm, **robot_mesh_profiles(keepouts, bodies.arm, pts.placements)}
     if carried is not None:
-        per["part"] = _spheres(pts.ee[:, None], np.array([float(np.max(carried))]), keepouts)
-    return ClearanceReport(per, int(len(pts.base)))
-
-
-def _base(points: np.ndarray, keepouts: KeepOuts) -> dict:
-    per = {}
-    ells = keepouts.ellipsoids
-    for i, name in enumerate(ells.names):
-        per[name] = float(np.min(_one(ells, i).clearance(points)))
-    radius = keepouts.inflation.robot_radius
-    for obstacle in keepouts.meshes.obstacles:
-        per[obstacle.name] = float(np.min(MeshKeepOuts([obstacle]).clearance(points, radius)))
-    return per
-
-
-def _arm(pts: _Points, bodies: RobotBodies, keepouts: KeepOuts) -> dict:
-    per = _spheres(pts.spheres, bodies.cover.radii, keepouts, meshes=False)
-    for obstacle in keepouts.meshes.obstacles:
-        one = MeshKeepOuts([obstacle])
-        per[obstacle.name] = float(min(one.robot_clearance(bodies.arm, pl) for pl in pts.placements))
-    return per
-
-
-def _spheres(centers: np.ndarray, radii: np.ndarray, keepouts: KeepOuts, meshes: bool = True) -> dict:
-    """Minimum clearance per keep-out of spheres (N, K, 3) with radii (K,): the part ellipsoids
-    scaled by the safety factor and grown by each radius; meshes by FCL ball distance."""
-    per = {}
-    grown_by = {r: keepouts.physical.scaled(keepouts.inflation.safety_factor).inflated(r) for r in np.unique(radii)}
-    for i, name in enumerate(keepouts.physical.names):
-        per[name] = float(min(np.min(_one(grown_by[r], i).clearance(centers[:, radii == r].reshape(-1, 3)))
-                              for r in grown_by))
-    if meshes:
-        for obstacle in keepouts.meshes.obstacles:
-            one = MeshKeepOuts([obstacle])
-            per[obstacle.name] = float(min(np.min(one.clearance(centers[:, k], r)) for k, r in enumerate(radii)))
-    return per
-
-
-def _one(ells: EllipsoidSet, i: int) -> EllipsoidSet:
-    return EllipsoidSet(ells.centers[i:i + 1], ells.P[i:i + 1], (ells.names[i],))
-
-
-def _finite(value: float):
-    return float(value) if np.isfinite(value) else None
+        profiles["part"] = ball_profiles(keepouts, pts.ee[:, None], np.array([float(np.max(carried))]), t)
+    return ClearanceReport.from_profiles(profiles, len(pts.base), step)

@@ -22,12 +22,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..control.setpoint import SetpointTracker
 from ..errors import InputError
+from ..scene.clearance import densify_polyline, polyline_clearance
 from .objective import path_cost
-from .retiming import (RetimingOptions, RetimingResult, SetpointTracker, dense_clearance, retime_path,
-                       track_reference, trajectory_cost)
-from .smoothing import (PolylineCheck, SmoothingResult, interpolate_polyline, lqr_shortcut, ompl_shortcut,
-                        path_length, random_shortcut, segments_min_value, tracker_steer)
+from .retiming import RetimingOptions, RetimingResult, retime_path, track_reference, trajectory_cost
+from .smoothing import (PolylineCheck, SmoothingResult, lqr_shortcut, ompl_shortcut, path_length, random_shortcut,
+                        segment_test, tracker_steer)
 
 SMOOTHERS = ("shortcut", "ompl", "lqr", "none")
 REFERENCES = ("path", "trajectory")
@@ -84,16 +85,8 @@ def problem_check(problem, margin: float = 0.0) -> PolylineCheck:
     ``margin`` [m]: new shortcut segments keep that much room for the tracker's corner cutting)."""
     checker = problem.checker
     pos = checker.position_indices
-    ellipsoids = getattr(checker.keepouts, "ellipsoids", checker.keepouts)
-    if margin > 0 and ellipsoids is not None and len(ellipsoids):
-        ellipsoids = ellipsoids.inflated(float(margin))
-
-    def segments(P):
-        if ellipsoids is None or not len(ellipsoids) or pos.size != 3:
-            return True
-        return bool(np.all(segments_min_value(ellipsoids, P[:-1, pos], P[1:, pos]) >= 0.0))
-
-    return PolylineCheck(lambda X: checker.states_free(X), checker.resolution, channels=pos, segments_free=segments)
+    return PolylineCheck(lambda X: checker.states_free(X), checker.resolution, channels=pos,
+                         segments_free=segment_test(checker.keepouts, pos, margin))
 
 
 def configuration_channels(system) -> tuple[int, ...]:
@@ -124,7 +117,7 @@ def make_tracker(space, options: PostprocessOptions) -> SetpointTracker:
 
 def resampled_cost(space, path: np.ndarray, spacing: float) -> float:
     pos = list(range(min(3, path.shape[1])))
-    return path_cost(space, interpolate_polyline(path, spacing, pos))
+    return path_cost(space, densify_polyline(path, spacing, channels=pos))
 
 
 def smooth(problem, states: np.ndarray, options: PostprocessOptions, rng: np.random.Generator,
@@ -198,5 +191,5 @@ def postprocess(problem, states, *, rng: np.random.Generator,
         costs.update(lqr_cost=float("inf"), control_effort=float("inf"))
     costs.update(retiming_status=rt.status, retiming_steps=rt.steps, postprocess_seconds=seconds,
                  reference=options.reference if trajectory is not None else "path")
-    return ProcessedPath(sm, rt, costs, dense_clearance(states[:, :3], keepouts).min_clearance,
-                         dense_clearance(sm.path[:, :3], keepouts).min_clearance)
+    return ProcessedPath(sm, rt, costs, polyline_clearance(states[:, :3], keepouts).minimum,
+                         polyline_clearance(sm.path[:, :3], keepouts).minimum)

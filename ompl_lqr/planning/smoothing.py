@@ -9,13 +9,14 @@ Two shortcutters over the same dense validity check (:class:`PolylineCheck`):
   re-checked densely and discarded (the input is returned) if it fails.
 * :func:`lqr_shortcut`: the paper's variant in which the "straight-line interpolation" is an LQR
   steer on the model: pick vertices a < b, run the LQR closed loop from x_a toward x_b (a
-  :class:`~ompl_lqr.planning.retiming.SetpointTracker`), and splice it in when it reaches x_b
+  :class:`~ompl_lqr.control.setpoint.SetpointTracker`), and splice it in when it reaches x_b
   within a tolerance, is collision-free (every rollout state and the stored polyline, densely) and
   makes the path cheaper. Every accepted shortcut is therefore a closed-loop trajectory of the model.
 
 Paths are numpy arrays (M, d) of planned states. Cost defaults to the arc length over the chosen
 ``channels`` (additive, so a segment and its sub-segments are compared fairly); any
-``cost(path) -> float`` may be given instead. :class:`SmoothingResult` reports the gain.
+``cost(path) -> float`` may be given instead. :class:`SmoothingResult` reports the gain. The
+densifying and the point / exact segment tests are ``ompl_lqr/scene/clearance.py``'s.
 """
 from __future__ import annotations
 
@@ -25,10 +26,11 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..validation import as_array
+from ..control.setpoint import SetpointTracker, hover_setpoint
 from ..errors import InputError
-from .retiming import SetpointTracker, hover_setpoint, is_moving
-from .validity import smallest_length
+from ..scene.clearance import (densify_polyline, ellipsoids_of, points_free, sampling_step, segments_clear,
+                               snapshot_time)
+from ..validation import as_array
 
 Array = np.ndarray
 
@@ -42,30 +44,19 @@ def path_length(path: Array, channels: Sequence[int] | None = None) -> float:
     return float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()) if len(P) > 1 else 0.0
 
 
-def interpolate_polyline(path: Array, resolution: float, channels: Sequence[int] | None = None) -> Array:
-    """States on the straight segments so consecutive rows are <= ``resolution`` apart over ``channels``."""
-    P = np.asarray(path, float)
-    if len(P) < 2:
-        return P.copy()
-    sub = P if channels is None else P[:, np.asarray(channels, int)]
-    n = np.maximum(1, np.ceil(np.linalg.norm(np.diff(sub, axis=0), axis=1) / resolution).astype(int))
-    seg = np.repeat(np.arange(len(P) - 1), n)
-    frac = np.concatenate([np.arange(k) / k for k in n])[:, None]
-    return np.vstack([P[seg] + frac * (P[seg + 1] - P[seg]), P[-1:]])
+def segment_test(keepouts, position: Sequence[int] = (0, 1, 2), margin: float = 0.0) -> Callable[[Array], bool]:
+    """``free(path) -> bool``: every straight segment of the path's positions ``x[position]`` clears
+    the ellipsoids of ``keepouts`` grown by ``margin`` [m], tested in closed form (planar paths,
+    with fewer than 3 position channels, are not tested this way)."""
+    pos = np.asarray(position, int)
+    ellipsoids = ellipsoids_of(keepouts, margin)
 
+    def free(P: Array) -> bool:
+        if not len(ellipsoids) or pos.size != 3:
+            return True
+        return bool(np.all(segments_clear(ellipsoids, P[:-1, pos], P[1:, pos])))
 
-def segments_min_value(keepouts, A: Array, B: Array) -> Array:
-    """(N,) exact min over s in [0, 1] and over obstacles of (x(s) - c)'P(x(s) - c) - 1 on the straight
-    segments x(s) = A + s (B - A) (positions (N, 3)); obstacles at their time-0 centres."""
-    C = keepouts.centers_at(0.0 if keepouts.has_motion else None, 1)[0]
-    d0 = A[:, None, :] - C[None]                                 # (N, M, 3)
-    d = (B - A)[:, None, :]
-    Pd = np.einsum("mij,nmj->nmi", keepouts.P, np.broadcast_to(d, d0.shape))
-    a = np.einsum("nmi,nmi->nm", np.broadcast_to(d, d0.shape), Pd)
-    b = np.einsum("nmi,nmi->nm", d0, Pd)
-    c = np.einsum("nmi,mij,nmj->nm", d0, keepouts.P, d0)
-    s = np.clip(np.where(a > 0, -b / np.where(a > 0, a, 1.0), 0.0), 0.0, 1.0)
-    return (c + 2 * s * b + s * s * a - 1.0).min(axis=1)
+    return free
 
 
 class PolylineCheck:
@@ -89,7 +80,7 @@ class PolylineCheck:
         self.calls = 0
 
     def dense(self, path: Array) -> Array:
-        return interpolate_polyline(path, self.resolution, self.channels)
+        return densify_polyline(path, self.resolution, channels=self.channels)
 
     def __call__(self, path: Array) -> bool:
         self.calls += 1
@@ -104,25 +95,18 @@ class PolylineCheck:
         """Positions ``x[position]`` outside every keep-out (and the states inside the box
         [lower, upper], if given); resolution defaults to a quarter of the smallest semi-axis."""
         pos = np.asarray(position, int)
-        res = resolution if resolution is not None else 0.25 * smallest_length(keepouts)
-        res = res if np.isfinite(res) else 0.05
-        moving = is_moving(keepouts)
-        ellipsoids = getattr(keepouts, "ellipsoids", keepouts)   # KeepOuts or a bare EllipsoidSet
+        res = resolution if resolution is not None else sampling_step(keepouts)
+        t = snapshot_time(keepouts)
 
         def valid(X):
-            ok = np.atleast_1d(np.asarray(keepouts.is_free(X[:, pos], np.zeros(len(X)) if moving else None), bool))
+            ok = points_free(keepouts, X[:, pos], t)
             if lower is not None:
                 ok &= np.all(X >= np.asarray(lower) - 1e-12, axis=1)
             if upper is not None:
                 ok &= np.all(X <= np.asarray(upper) + 1e-12, axis=1)
             return ok
 
-        def segments(P):
-            if not len(ellipsoids):
-                return True
-            return bool(np.all(segments_min_value(ellipsoids, P[:-1, pos], P[1:, pos]) >= 0.0))
-
-        return cls(valid, res, channels=pos, segments_free=segments)
+        return cls(valid, res, channels=pos, segments_free=segment_test(keepouts, pos))
 
     @classmethod
     def from_state_checker(cls, is_valid: Callable[[Array], bool], resolution: float,
@@ -159,6 +143,13 @@ class SmoothingResult:
                 "length_gain": self.length_gain, "cost_before": self.cost_before,
                 "cost_after": self.cost_after, "cost_gain": self.cost_gain, "attempts": self.attempts,
                 "accepted": self.accepted, "seconds": self.seconds, "valid": self.valid}
+
+
+def _seeded_input(path, rng) -> Array:
+    """The path as an (M, d) array, after checking that the shortcutter got a numpy Generator."""
+    if not isinstance(rng, np.random.Generator):
+        raise InputError("rng", rng, "pass a numpy Generator (np.random.default_rng(seed))")
+    return as_array(path, "path", (None, None))
 
 
 def _cost_fn(cost, channels):
@@ -252,9 +243,7 @@ def random_shortcut(path: Array, check: PolylineCheck, *, rng: np.random.Generat
     points along the path (by arc length over ``channels``), joined by a straight segment when that
     segment passes ``check`` and the path gets cheaper; then a greedy pass drops every vertex whose
     neighbours can be joined. Only the new segment is checked (the rest of the path is unchanged)."""
-    path = as_array(path, "path", (None, None))
-    if not isinstance(rng, np.random.Generator):
-        raise InputError("rng", rng, "pass a numpy Generator (np.random.default_rng(seed))")
+    path = _seeded_input(path, rng)
     cost_of = _cost_fn(cost, channels)
     idx = slice(None) if channels is None else np.asarray(channels, int)
     t0 = time.perf_counter()
@@ -327,9 +316,7 @@ def lqr_shortcut(path: Array, steer: Steer, check: PolylineCheck, *, rng: np.ran
                  max_seconds: float | None = None) -> SmoothingResult:
     """Random LQR shortcuts (module doc). ``spacing`` thins the stored rollout states (the dense
     rollout itself is checked too); ``max_seconds`` bounds the wall time."""
-    path = as_array(path, "path", (None, None))
-    if not isinstance(rng, np.random.Generator):
-        raise InputError("rng", rng, "pass a numpy Generator (np.random.default_rng(seed))")
+    path = _seeded_input(path, rng)
     cost_of = _cost_fn(cost, channels)
     t0 = time.perf_counter()
     P = path.copy()

@@ -1,9 +1,10 @@
-"""Collision checking of planned states and motions against a scene's keep-outs.
+"""Collision checking of planned states and motions against a scene's keep-outs, for OMPL.
 
 The robot is a ball around its base centre; the keep-outs (``ompl_lqr.scene.KeepOuts`` or any
 object with ``is_free(points (N, 3), t=None) -> (N,) bool`` and ``smallest_length()`` or
 ``smallest_semi_axis()``) are already grown by that ball, so a check is a point test on the base
-position. Motions are checked at a resolution finer than the smallest keep-out length: the paper's
+position (the rule, its sampling step and its segment sampler are ``ompl_lqr/scene/clearance.py``'s).
+Motions are checked at a resolution finer than the smallest keep-out length: the paper's
 tunnelling warning (a step longer than an obstacle can jump over it). Every check of a motion or
 trajectory is one vectorised ``is_free`` call over all interpolated points.
 
@@ -21,15 +22,7 @@ from ompl import base as ob
 
 from ..validation import as_array
 from ..errors import InputError
-
-
-def smallest_length(keepouts) -> float:
-    """The keep-outs' smallest characteristic length (inf without obstacles)."""
-    for name in ("smallest_length", "smallest_semi_axis"):
-        fn = getattr(keepouts, name, None)
-        if fn is not None:
-            return float(fn())
-    raise InputError("keepouts", type(keepouts).__name__, "needs smallest_length() or smallest_semi_axis()")
+from ..scene.clearance import points_clearance, points_free, sampling_step, segment_samples, smallest_length
 
 
 class PositionChecker:
@@ -56,7 +49,7 @@ class PositionChecker:
             self.high = as_array(workspace[1], "workspace.high", (3,))
         smallest = smallest_length(keepouts) if keepouts is not None else math.inf
         if resolution is None:
-            resolution = min(fraction * smallest, max_resolution)
+            resolution = sampling_step(keepouts, fraction, at_most=max_resolution)
         if not (np.isfinite(resolution) and resolution > 0):
             raise InputError("resolution", resolution, "must be a positive length in metres")
         if resolution >= smallest:
@@ -80,7 +73,7 @@ class PositionChecker:
         ok = self._inside(P)
         self.point_checks += P.shape[0]
         if self.keepouts is not None and ok.any():
-            ok[ok] = np.asarray(self.keepouts.is_free(P[ok]), bool).reshape(-1)
+            ok[ok] = points_free(self.keepouts, P[ok])
         return ok
 
     def states_free(self, X) -> np.ndarray:
@@ -101,12 +94,8 @@ class PositionChecker:
         out = np.zeros(A.shape[0], bool)
         if not inside.any():
             return out
-        A, D = A[inside], B[inside] - A[inside]
-        longest = float(np.sqrt((D * D).sum(axis=1)).max())
-        n = max(1, int(math.ceil(longest / self.resolution)))
-        s = np.linspace(0.0, 1.0, n + 1)
-        pts = A[:, None, :] + D[:, None, :] * s[None, :, None]
-        out[inside] = self.points_free(pts.reshape(-1, 3)).reshape(A.shape[0], n + 1).all(axis=1)
+        pts = segment_samples(A[inside], B[inside], self.resolution)
+        out[inside] = self.points_free(pts.reshape(-1, 3)).reshape(pts.shape[:2]).all(axis=1)
         return out
 
     def _inside(self, P) -> np.ndarray:
@@ -151,10 +140,9 @@ class ValidityChecker(ob.StateValidityChecker):
         return bool(self.checker.states_free(self.space.to_numpy(state)[None])[0])
 
     def clearance(self, state) -> float:
-        fn = getattr(self.checker.keepouts, "clearance", None)
-        if fn is None:
-            return 0.0
-        return float(np.asarray(fn(self.checker.positions(self.space.to_numpy(state))[None])).reshape(-1)[0])
+        if getattr(self.checker.keepouts, "clearance", None) is None:
+            return 0.0       # OMPL's default when the keep-outs cannot tell a distance
+        return float(points_clearance(self.checker.keepouts, self.checker.positions(self.space.to_numpy(state)))[0])
 
 
 class MotionValidator(ob.MotionValidator):
