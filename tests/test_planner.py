@@ -95,15 +95,59 @@ def test_parameters_progress_and_planner_data():
     assert p.n == 0
 
 
-def test_benchmark_and_allocator():
+def test_allocator_and_benchmark_log_every_run_exact_and_collision_free(tmp_path):
+    """SimpleSetup's allocator, then ompl.tools.Benchmark with LQR-RRT* (allocator) and RRT-Connect:
+    the saved log, parsed into Planner Arena's SQLite database by OMPL's readBenchmarkLog, has every
+    run of every planner solved exactly (not approximately, status "Exact solution", correct per
+    OMPL's own path check), and every solution path, copied out after each run, starts at the start,
+    ends within the goal tolerance and keeps its segments (and LQR-RRT*'s flown edges) off the ball
+    (checked with the project's checker and by an independent 1 mm distance test). The budget is a
+    cap: both planners return at their first exact solution."""
+    import math
+    import sqlite3
     from ompl import tools as ot
+    from _lqr_reference import polyline_points
 
     pr = problem()
-    pr.ss.setPlannerAllocator(lambda si: pr.make_planner("lqr_rrtstar"))
-    assert str(pr.ss.solve(0.5)) in ("Exact solution", "Approximate solution")
+    pr.ss.setPlannerAllocator(lambda si: pr.make_planner("lqr_rrtstar", seed=1, stop_on_first=True))
+    assert str(pr.ss.solve(5.0)) == "Exact solution"
     b = ot.Benchmark(pr.ss, "t")
-    b.addPlannerAllocator(lambda si: LQRRRTstar(si, pr.space, pr.checker, name="ours"))
-    b.benchmark(ot.Request(maxTime=0.3, maxMem=1024.0, runCount=2, displayProgress=False))
+    b.addPlannerAllocator(lambda si: LQRRRTstar(si, pr.space, pr.checker, name="ours", seed=3, stop_on_first=True))
+    b.addPlanner(pr.make_planner("rrtconnect"))
+    paths = []
+
+    def copy_out(planner, run):
+        path = pr.ss.getProblemDefinition().getSolutionPath()
+        states = np.array([pr.space.to_numpy(path.getState(i)) for i in range(path.getStateCount())])
+        flown = planner.solution_trajectory().x if isinstance(planner, LQRRRTstar) else None
+        paths.append((planner.getName(), states, flown))
+
+    b.setPostRunEvent(copy_out)
+    runs = 2
+    b.benchmark(ot.Request(maxTime=5.0, maxMem=1024.0, runCount=runs, displayProgress=False,
+                           saveConsoleOutput=False, simplify=False))
+    log, db = tmp_path / "t.log", tmp_path / "t.db"
+    assert b.saveResultsToFile(str(log))
+    ot.readBenchmarkLog(str(db), [str(log)], False)
+    con = sqlite3.connect(str(db))
+    try:
+        rows = con.execute(
+            "SELECT plannerConfigs.name, runs.solved, runs.approximate_solution, runs.correct_solution, "
+            "enums.description FROM runs JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id "
+            "JOIN enums ON enums.name = 'status' AND enums.value = runs.status").fetchall()
+    finally:
+        con.close()
+    assert sorted(r[0] for r in rows) == ["geometric_ours"] * runs + ["geometric_rrtconnect"] * runs
+    for name, solved, approximate, correct, status in rows:
+        assert (solved, approximate, correct, status) == (1, 0, 1, "Exact solution"), name
+    assert sorted(p[0] for p in paths) == ["ours"] * runs + ["rrtconnect"] * runs
+    for name, states, flown in paths:
+        np.testing.assert_allclose(states[0], pr.start)
+        assert math.dist(states[-1], pr.goal) <= 0.05, name
+        for X in (states,) if flown is None else (states, flown):
+            assert pr.checker.trajectories_free(X[None])[0], name
+            clearance = np.linalg.norm(polyline_points(X[:, :2], 1e-3) - [1.0, 1.0], axis=1).min()
+            assert clearance >= 0.4, name
 
 
 def test_printer_to_site_solves_exact_and_the_nonlinear_flight_is_collision_free():

@@ -1,6 +1,9 @@
+import math
+
 import numpy as np
 import pytest
 
+from _lqr_reference import dare, double_integrator_step, lqr_path_cost, polyline_points
 from _planning_world import checker, problem, space
 from ompl_lqr.errors import InputError
 from ompl_lqr.planning.problem import PlanningProblem
@@ -13,28 +16,95 @@ def test_start_or_goal_in_collision_is_a_typed_error():
         PlanningProblem(space(), checker(), [0, 0, 0, 0], [1.1, 0.9, 0, 0])
 
 
-def test_goal_region_vectorised_matches_ompl_calls():
-    pr = problem()
-    X = np.array([[2, 2, 0, 0], [2.03, 2, 0, 0], [2.2, 2, 0, 0]], float)
-    sat, dist = pr.goal_region.distances(X)
-    assert sat.tolist() == [True, True, False]
-    for x, d in zip(X, dist):
-        assert pr.goal_region.distanceGoal(pr.space.new_state(pr.si, x)) == pytest.approx(d)
+def test_goal_region_distances_match_an_independent_computation():
+    """Euclidean metric: the plain distance to the goal; "lqr" metric: sqrt(1/2 dx'S dx), S from
+    scipy's DARE on the double integrator written out. OMPL's own isSatisfied (distanceGoal against
+    the threshold, in C++) agrees with both, and so does the vectorised form the planner uses."""
+    goal = np.array([2.0, 2.0, 0.0, 0.0])
+    X = np.array([[2, 2, 0, 0], [2.03, 2, 0, 0], [2.0, 2.02, 0.04, 0], [2.2, 2, 0, 0], [2, 2, 0, 0.3]], float)
+    euclid = [math.dist(x, goal) for x in X]
+    sp = space()
+    S, _ = dare(*double_integrator_step(2, sp.dt), sp.Q, sp.R)
+    lqr = [math.sqrt(0.5 * (x - goal) @ S @ (x - goal)) for x in X]
+    for metric, ref in (("euclidean", euclid), ("lqr", lqr)):
+        pr = PlanningProblem(space(), checker(), [0, 0, 0, 0], goal, goal_tolerance=0.05, goal_metric=metric)
+        region = pr.goal_region
+        sat, dist = region.distances(X)
+        np.testing.assert_allclose(dist, ref, rtol=1e-9, atol=1e-12)
+        assert sat.tolist() == [d <= 0.05 for d in ref]
+        for x, d in zip(X, ref):
+            st = pr.space.new_state(pr.si, x)
+            assert region.distanceGoal(st) == pytest.approx(d, rel=1e-9, abs=1e-12)
+            assert region.isSatisfied(st) == (d <= 0.05)
+    assert [e <= 0.05 for e in euclid] != [d <= 0.05 for d in lqr]   # the two metrics do differ here
 
 
 def test_solve_result_fields():
-    res = problem().solve("rrtconnect", time=0.5)
+    pr = problem()
+    res = pr.solve("rrtconnect", time=0.5)
     assert res.exact and res.solved and res.tree_size > 0 and res.planning_time > 0
     assert res.trajectory is None and np.isfinite(res.cost)
+    # the path: from the start, ends inside the goal tolerance, every segment clear of the ball
+    np.testing.assert_allclose(res.states[0], pr.start)
+    assert math.dist(res.states[-1], pr.goal) <= 0.05
+    pts = polyline_points(res.states[:, :2], 1e-3)
+    assert np.min(np.linalg.norm(pts - [1.0, 1.0], axis=1)) >= 0.4
+    # the cost: the edge-by-edge LQR cost-to-go with scipy's S (one S: the model is linear)
+    S, _ = dare(*double_integrator_step(2, pr.space.dt), pr.space.Q, pr.space.R)
+    assert res.cost == pytest.approx(lqr_path_cost(res.states, lambda b: S), rel=1e-8)
 
 
 def test_from_scene_builds_the_base_problem(astrobee):
+    """Start, goal and bounds are the scene file's (read here with plain yaml), and the keep-outs keep
+    the robot's 0.25 m ball off every part and the printer: a point closer than that to a physical
+    spheroid (distance bounded from above by a dense sampling of its surface) or to the 0.5 m box is
+    in collision, and a point clearly farther (by 5 cm) from everything is free."""
+    import yaml
+    from pathlib import Path
     from ompl_lqr.scene import Scene
 
+    doc = yaml.safe_load(open(Path(__file__).resolve().parents[1] / "data" / "scenes" / "printer_to_site.yaml"))
     pr = PlanningProblem.from_scene(Scene.load("printer_to_site"), astrobee)
     assert pr.space.nx == 12 and pr.space.is_fast
     assert pr.checker.resolution < pr.checker.smallest
-    np.testing.assert_allclose(pr.start[:3], [0.75, 0, 0])
+    for pose, x in ((doc["start"], pr.start), (doc["goal"], pr.goal)):
+        np.testing.assert_allclose(x, np.r_[pose["position"], pose["attitude"], np.zeros(6)])
+    b = doc["bounds"]
+    np.testing.assert_allclose(pr.space.low, np.r_[b["position"]["low"], b["attitude"]["low"],
+                                                   [-b["velocity"]] * 3, [-b["attitude_rate"]] * 3])
+    np.testing.assert_allclose(pr.space.high, np.r_[b["position"]["high"], b["attitude"]["high"],
+                                                    [b["velocity"]] * 3, [b["attitude_rate"]] * 3])
+    assert pr.goal_region.getThreshold() == doc["goal"]["tolerance"]
+
+    radius = doc["robot_radius"]
+    rng = np.random.default_rng(0)
+    P = rng.uniform([1.2, -0.7, -0.5], [2.8, 0.9, 0.9], size=(1500, 3))
+    P = np.vstack([P, rng.uniform([-0.7, -0.7, -0.7], [0.7, 0.7, 0.7], size=(500, 3))])
+    th, ph = np.meshgrid(np.linspace(0, 2 * np.pi, 96, endpoint=False), np.linspace(0, np.pi, 48))
+    unit = np.stack([np.cos(th) * np.sin(ph), np.sin(th) * np.sin(ph), np.cos(ph)], -1).reshape(-1, 3)
+    # distance to the nearest part, bounded: the spheroid lies between the balls of its smallest and
+    # largest semi-axis; near it, the sampled surface bounds it from above (and, less 1 cm, below)
+    upper = np.full(len(P), np.inf)
+    lower = np.full(len(P), np.inf)
+    for e in doc["obstacles"]["ellipsoids"]:
+        c, a = np.array(e["center"]), np.array(e["semi_axes"])
+        r = np.linalg.norm(P - c, axis=1)
+        hi, lo = r - a.min(), r - a.max()
+        close = r < 0.5
+        d = np.min(np.linalg.norm(P[close, None, :] - (c + unit * a)[None], axis=2), axis=1)
+        inside = np.sum(((P[close] - c) / a) ** 2, axis=1) < 1.0
+        hi[close] = np.where(inside, -1.0, d)
+        lo[close] = np.where(inside, -1.0, d - 0.01)
+        upper, lower = np.minimum(upper, hi), np.minimum(lower, lo)
+    half = 0.5 * np.array(doc["obstacles"]["meshes"][0]["box"])
+    box = np.linalg.norm(np.maximum(np.abs(P) - half, 0.0), axis=1)     # exact outside the box
+    box = np.where(np.all(np.abs(P) < half, axis=1), -1.0, box)
+    free = pr.checker.points_free(P)
+    near = (upper < radius) | (box < radius)
+    far = (lower > radius + 0.05) & (box > radius + 0.05)
+    assert near.sum() > 300 and far.sum() > 300
+    assert not free[near].any()
+    assert free[far].all()
 
 
 def test_long_leg_with_a_quarter_turn_solves_exactly():
@@ -50,7 +120,7 @@ def test_long_leg_with_a_quarter_turn_solves_exactly():
     doc["goal"]["position"] = [3.2, 0.3, 0.2]
     doc["goal"]["attitude"] = [0.0, 0.0, float(np.pi / 2)]
     problem = PlanningProblem.from_scene(Scene.from_dict(doc, root / "data" / "scenes", "quarter_turn"))
-    assert np.linalg.norm(problem.goal[:3] - problem.start[:3]) == pytest.approx(2.48, abs=0.01)
+    np.testing.assert_allclose(problem.goal, np.r_[3.2, 0.3, 0.2, 0.0, 0.0, np.pi / 2, np.zeros(6)])
     r = problem.solve("lqr_rrtstar", time=5.0, seed=0, stop_on_first=True)
     assert r.exact, r.status
     assert abs(r.states[-1][5] - np.pi / 2) <= problem.goal_region.getThreshold()

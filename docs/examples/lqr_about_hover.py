@@ -13,6 +13,7 @@ def main():
     lqr = ompl_lqr.dlqr(A, B, Q=np.eye(robot.nx), R=0.1 * np.eye(robot.nu))
 
     x = robot.hover_state()
+    print(f"LQR cost-to-go of the 1 m offset: V0 = {lqr.value(x - goal):.6f}")
     for _ in range(100):
         u = robot.limits.clip(lqr.K @ (x - goal))
         x = model.step(x, u)

@@ -9,8 +9,9 @@ def main():
     problem = PlanningProblem.from_scene(Scene.load("printer_to_site"), robot)
     result = problem.solve("lqr_rrtstar", time=2.0)         # or "rrtstar", "bitstar", ... (planners/)
     first = result.progress.get("first_solution_time")
-    print(result.status, f"LQR cost {result.cost:.2f}", f"tree {result.tree_size} states",
+    print(result.status, f"LQR cost {result.cost:.4f}", f"tree {result.tree_size} states",
           f"first solution after {first:.2f} s" if first is not None else "no solution")
+    return problem, result
 
 
 if __name__ == "__main__":

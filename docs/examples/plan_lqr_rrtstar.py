@@ -14,9 +14,10 @@ def main():
     checker = PositionChecker(keepouts, position_indices=(0, 1), workspace=([-1, -1, -1], [3, 3, 1]))
     problem = PlanningProblem(space, checker, start=[0, 0, 0, 0], goal=[2, 2, 0, 0], goal_tolerance=0.05)
     result = problem.solve("lqr_rrtstar", time=1.0)
-    print(result.status, f"cost {result.cost:.2f}", f"tree {result.tree_size}", result.progress)
+    print(result.status, f"cost {result.cost:.4f}", f"tree {result.tree_size}", result.progress)
     if result.trajectory is not None:
         print("trajectory:", len(result.trajectory), "samples,", f"{result.trajectory.duration:.1f} s")
+    return problem, result
 
 
 if __name__ == "__main__":

@@ -17,9 +17,10 @@ normal = np.cross(reference.x[41, :3] - reference.x[39, :3], [0.0, 0.0, 1.0])
 normal /= np.linalg.norm(normal)
 keepouts = EllipsoidSet.from_semi_axes([mid + 0.12 * normal], [0.15, 0.15, 0.15], names=["part"])
 
+logs = {}
 for name in ("lqr", "ltv-mpc"):
     controller = make_controller(name, robot, dt=0.1, keepouts=keepouts)
-    log = simulate(robot, controller, reference, duration=10.0, keepouts=keepouts)
+    log = logs[name] = simulate(robot, controller, reference, duration=10.0, keepouts=keepouts)
     s = log.summary()
     print(f"{name:8s} rms error {s['position_error_m']['rms']:.4f} m, min keep-out margin "
           f"{s['min_keepout_margin']:+.3f}, solve time median {s['solve_time_ms']['median']:.2f} ms, "
