@@ -22,10 +22,11 @@ def test_corridor_is_free_and_joins_start_to_goal(scene):
     assert c is not None
     np.testing.assert_array_equal(c.points[0], problem.start[:3])
     np.testing.assert_array_equal(c.points[-1], problem.goal[:3])
-    # independent check: every segment sampled at 1 cm against the keep-outs directly
-    k = scene.keepouts
+    # independent check: every segment sampled at the planner's motion resolution (what the planner's
+    # checks promise; the corridor only guides sampling) against the keep-outs directly
+    k, res = scene.keepouts, problem.checker.resolution
     for a, b in zip(c.points[:-1], c.points[1:]):
-        s = np.linspace(0.0, 1.0, max(2, int(np.ceil(np.linalg.norm(b - a) / 0.01)) + 1))[:, None]
+        s = np.linspace(0.0, 1.0, max(2, int(np.ceil(np.linalg.norm(b - a) / res)) + 1))[:, None]
         assert k.is_free(a + s * (b - a)).all()
 
 

@@ -97,3 +97,29 @@ def test_robot_queries_use_every_link(astrobee):
     assert behind.robot_is_free(base_only, placements)
     with pytest.raises(InputError, match="arm_distal_link"):
         behind.robot_is_free(geom, {"base_link": np.eye(4), "arm_proximal_link": np.eye(4)})
+
+
+def test_vectorised_ball_test_matches_fcl_point_by_point(rng):
+    """The closed-form box distance and the hull plane bound decide is_free exactly as FCL does."""
+    import fcl as _fcl
+
+    from ompl_lqr.scene.mesh import _collides
+    box = MeshObstacle.box((0.5, 0.3, 0.8), center=(0.2, -0.1, 0.3), rpy=(0.3, -0.5, 1.1), name="b")
+    hull = MeshObstacle(
+        "h", _fcl.Convex(np.asarray(box.mesh.convex_hull.vertices) - box.transform[:3, 3], 12,
+                         np.hstack([np.full((12, 1), 3), box.mesh.convex_hull.faces]).ravel()),
+        np.block([[np.eye(3), box.transform[:3, 3:4]], [np.zeros((1, 3)), np.ones((1, 1))]]), box.mesh.convex_hull)
+    pts = rng.uniform(-1.2, 1.2, size=(400, 3)) + box.transform[:3, 3]
+    for obstacle in (box, hull):
+        keep = MeshKeepOuts([obstacle])
+        for radius in (0.0, 0.25):
+            ball = _fcl.CollisionObject(_fcl.Sphere(radius), _fcl.Transform())
+            ref = []
+            for p in pts:                              # plain reference: FCL, one point at a time
+                ball.setTranslation(p)
+                ref.append(not _collides(keep._objects[0], ball))
+            d = keep.clearance(pts, radius)
+            decided = np.abs(d) > 1e-6                 # touching within FCL's tolerance is either
+            np.testing.assert_array_equal(keep.is_free(pts, radius)[decided], np.array(ref)[decided])
+    sd = box.signed_distance_bound(pts)
+    np.testing.assert_allclose(sd - 0.25, MeshKeepOuts([box]).clearance(pts, 0.25), atol=2e-4)

@@ -70,10 +70,13 @@ class Corridor:
 
 def find_corridor(points_free: PointsFree, segments_free: SegmentsFree, start, goal, low, high, *,
                   rng: np.random.Generator, max_iterations: int = 4000, step: float = 0.4,
-                  shortcuts: int = 100) -> Corridor | None:
+                  shortcuts: int = 100, bridge: float = 0.5, bridge_length: float = 0.3) -> Corridor | None:
     """A collision-free polyline from ``start`` to ``goal`` (positions) inside the box [low, high], or
     None when ``max_iterations`` of bidirectional RRT-Connect do not connect them (module doc).
-    ``step``: the extension length [m]; ``shortcuts``: random shortcut attempts on the result."""
+    ``step``: the extension length [m]; ``shortcuts``: random shortcut attempts on the result;
+    ``bridge``: the share of iterations that aim at a bridge-test sample (Hsu et al. 2003: the free
+    midpoint of two nearby points that are both in collision, i.e. a point in a narrow passage)
+    with bridges of ``bridge_length`` [m] (standard deviation per axis)."""
     start, goal = as_array(start, "start", (3,)), as_array(goal, "goal", (3,))
     low, high = as_array(low, "low", (3,)), as_array(high, "high", (3,))
     if not (step > 0 and np.isfinite(step)):
@@ -85,7 +88,8 @@ def find_corridor(points_free: PointsFree, segments_free: SegmentsFree, start, g
     trees = [_Tree(start), _Tree(goal)]
     for it in range(1, int(max_iterations) + 1):
         a, b = trees[(it + 1) % 2], trees[it % 2]
-        q = rng.uniform(low, high)
+        q = _bridge_sample(points_free, low, high, rng, bridge_length) if rng.random() < bridge else None
+        q = rng.uniform(low, high) if q is None else q
         new = a.extend(q, step, segments_free)
         if new is not None and b.connect(a.X[new], step, segments_free):
             path = a.path_to(new) if a is trees[0] else b.path_to(b.n - 1)
@@ -93,6 +97,17 @@ def find_corridor(points_free: PointsFree, segments_free: SegmentsFree, start, g
             P = np.vstack([path, other[::-1]])   # start ... meeting point ... goal
             return Corridor(_shortcut(P, segments_free, rng, shortcuts), it)
     return None
+
+
+def _bridge_sample(points_free: PointsFree, low, high, rng: np.random.Generator, length: float,
+                   tries: int = 256) -> np.ndarray | None:
+    """A free midpoint of a pair of points that are both in collision (or None in ``tries`` pairs)."""
+    a = rng.uniform(low, high, size=(tries, 3))
+    b = a + rng.normal(0.0, length, size=(tries, 3))
+    m = 0.5 * (a + b)
+    inside = np.all((b >= low) & (b <= high), axis=1)     # outside the box is not "in collision"
+    ok = inside & ~points_free(a) & ~points_free(b) & points_free(m)
+    return m[int(np.argmax(ok))] if ok.any() else None
 
 
 class _Tree:

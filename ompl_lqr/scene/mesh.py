@@ -6,6 +6,11 @@ Every mesh keep-out is a *solid*: boxes are FCL boxes, file meshes are replaced 
 a part would be reported free; the hull is conservative (it also blocks concavities). Clearances are
 FCL distances: exact outside (closed-form for primitive pairs), negative = penetration depth from
 FCL's EPA (good to about 1e-4 m).
+
+Ball queries (the planners' hot path) are vectorised before FCL is asked: a box's signed distance is
+closed-form (exact, no FCL call); a hull's facet planes give a signed lower bound (the largest plane
+distance: exact inside, a lower bound outside), which settles every point farther than the ball
+radius or inside; FCL answers only the rest (near the hull's edges and corners).
 """
 from __future__ import annotations
 
@@ -79,6 +84,21 @@ class MeshObstacle:
 
     def collision_object(self) -> fcl.CollisionObject:
         return fcl.CollisionObject(self.geometry, _fcl_transform(self.transform))
+
+    @property
+    def is_box(self) -> bool:
+        return isinstance(self.geometry, fcl.Box)
+
+    def signed_distance_bound(self, points: Array) -> Array:
+        """(N,) for points (N, 3): a box's exact signed distance to its surface (negative inside); a
+        hull's largest facet-plane distance (exact sign, a lower bound on the distance outside)."""
+        R, c = self.transform[:3, :3], self.transform[:3, 3]
+        if self.is_box:
+            q = np.abs((points - c) @ R) - 0.5 * np.asarray(self.geometry.side, float)
+            outside = np.sqrt(np.einsum("ij,ij->i", np.maximum(q, 0.0), np.maximum(q, 0.0)))
+            return outside + np.minimum(q.max(axis=1), 0.0)
+        normals, offsets = _facet_planes(self.mesh)
+        return (points @ normals.T - offsets).max(axis=1)
 
     def enclosing_ellipsoid(self) -> tuple[Array, Array]:
         """(center, P) of an ellipsoid containing the solid: the oriented bounding box's ellipsoid with
@@ -170,13 +190,27 @@ class MeshKeepOuts:
         return float(out[0]) if single else out
 
     def is_free(self, points, radius: float = 0.0) -> Array | bool:
-        """(N,) True where a ball of ``radius`` at the point touches no keep-out."""
+        """(N,) True where a ball of ``radius`` at the point touches no keep-out (module doc: closed
+        form for boxes, FCL only where a hull's plane bound cannot decide)."""
         pts, single = as_points(points)
-        ball = fcl.CollisionObject(fcl.Sphere(nonnegative(radius, "radius")), fcl.Transform())
+        radius = nonnegative(radius, "radius")
         out = np.ones(len(pts), dtype=bool)
-        for n, p in enumerate(pts):
-            ball.setTranslation(p)
-            out[n] = not any(_collides(obj, ball) for obj in self._objects)
+        ball = None
+        for obstacle, obj in zip(self.obstacles, self._objects):
+            live = np.flatnonzero(out)
+            if live.size == 0:
+                break
+            d = obstacle.signed_distance_bound(pts[live])
+            if obstacle.is_box:
+                out[live] = d > radius
+                continue
+            out[live[d < 0.0]] = False                     # inside the hull
+            unsure = live[(d >= 0.0) & (d <= radius)]
+            if unsure.size:
+                ball = ball or fcl.CollisionObject(fcl.Sphere(radius), fcl.Transform())
+                for n in unsure:
+                    ball.setTranslation(pts[n])
+                    out[n] = not _collides(obj, ball)
         return bool(out[0]) if single else out
 
     def blocking(self, point, radius: float = 0.0) -> list[str]:
@@ -201,6 +235,16 @@ class MeshKeepOuts:
             return EllipsoidSet.empty()
         pairs = [o.enclosing_ellipsoid() for o in self.obstacles]
         return EllipsoidSet(np.stack([c for c, _ in pairs]), np.stack([P for _, P in pairs]), self.names)
+
+
+def _facet_planes(mesh: trimesh.Trimesh) -> tuple[Array, Array]:
+    """Outward unit normals (F, 3) and offsets (F,) of a convex mesh's faces: n . x <= b inside."""
+    cached = mesh.metadata.get("_ompl_lqr_planes")
+    if cached is None:
+        normals = np.asarray(mesh.face_normals, float)
+        offsets = np.einsum("ij,ij->i", normals, np.asarray(mesh.triangles_center, float))
+        cached = mesh.metadata["_ompl_lqr_planes"] = (normals, offsets)
+    return cached
 
 
 def _collides(a: fcl.CollisionObject, b: fcl.CollisionObject) -> bool:
