@@ -2,7 +2,9 @@
 and the named planner registry. All OMPL binding quirks live in this package (docs/planning.md)."""
 from .objective import LQRObjective, path_cost
 from .planner import LQRRRTstar
-from .space import LocalLQR, LQRSpace, Steer, SteerBatch
+from .local_lqr import LocalLQR
+from .space import LQRSpace
+from .steering import Steer, SteerBatch
 from .validity import MotionValidator, PositionChecker, ValidityChecker, install
 
 __all__ = ["LQRObjective", "LQRRRTstar", "LQRSpace", "LocalLQR", "MotionValidator", "PositionChecker",

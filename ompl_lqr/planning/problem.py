@@ -18,6 +18,7 @@ from ..errors import InputError
 from ..trajectory import Trajectory
 from . import registry
 from .objective import path_cost
+from .planner import LQRRRTstar
 from .space import LQRSpace
 from .validity import PositionChecker, install
 
@@ -103,10 +104,11 @@ class PlanningProblem:
 
     # ------------------------------------------------------------------ from a scene
     @classmethod
-    def from_scene(cls, scene, robot=None, planned: str = "base", Q=None, R=None, dt: float = 0.1,
-                   steer_steps: int = 30, goal_tolerance: float | None = None, goal_metric: str = "euclidean",
-                   **space_options) -> "PlanningProblem":
-        """The scene's bounds, keep-outs, start and goal for ``robot`` (default: the scene's)."""
+    def from_scene(cls, scene, robot=None, planned: str = "base", goal_tolerance: float | None = None,
+                   goal_metric: str = "euclidean", **space_settings) -> "PlanningProblem":
+        """The scene's bounds, keep-outs, start and goal for ``robot`` (default: the scene's);
+        ``space_settings``: the LQRSpace's (dt, steer_steps, Q, R, ...; defaults in
+        :data:`~.parameters.PARAMETERS`)."""
         from ..model import RobotModel
 
         robot = RobotModel.load(scene.robot) if robot is None else robot
@@ -121,8 +123,7 @@ class PlanningProblem:
             low, high = full_low, full_high
         elif planned != "base":
             raise InputError("planned", planned, "must be 'base' or 'all'")
-        space = LQRSpace(robot, planned=planned, bounds=(low, high), Q=Q, R=R, dt=dt, steer_steps=steer_steps,
-                         x_fixed=x_start, **space_options)
+        space = LQRSpace(robot, planned=planned, bounds=(low, high), x_fixed=x_start, **space_settings)
         pos = scene.bounds.position
         checker = PositionChecker(scene.keepouts, position_indices=(0, 1, 2),
                                   workspace=(np.asarray(pos.low), np.asarray(pos.high)))
@@ -149,19 +150,14 @@ class PlanningProblem:
         if self.ss.haveSolutionPath():
             path = self.ss.getSolutionPath()
             states = np.array([self.space.to_numpy(path.getState(i)) for i in range(path.getStateCount())])
-        if isinstance(p, _lqr_planner_class()) and p.best_node >= 0:
+        ours = isinstance(p, LQRRRTstar)
+        if ours and p.best_node >= 0:
             traj = p.solution_trajectory()
             traj.meta["status"] = text
         cost = path_cost(self.space, states) if states is not None else float("inf")
-        tree = p.n if hasattr(p, "n") else _ompl_tree_size(p)
-        progress = p.progress() if hasattr(p, "progress") else {}
+        tree = p.n if ours else _ompl_tree_size(p)
+        progress = p.progress() if ours else {}
         return PlanResult(cfg.name, text, exact, states, cost, elapsed, tree, traj, progress)
-
-
-def _lqr_planner_class():
-    from .planner import LQRRRTstar
-
-    return LQRRRTstar
 
 
 def _ompl_tree_size(planner) -> int:

@@ -2,8 +2,10 @@
 
 A file holds ``name`` (= the file stem), ``planner`` (``LQRRRTstar`` or ``og.<OMPL class>``),
 ``objective`` (``lqr`` | ``path_length``), ``description``, ``params`` (for OMPL classes each key
-``some_name`` calls ``setSomeName(value)``; for ours the planner's properties) and, for ours, an
-optional ``space`` section (dt, steer_steps, Q, R) the configuration plans with.
+``some_name`` calls ``setSomeName(value)``; for ours the planner rows of
+:data:`~.parameters.PARAMETERS`) and, for ours, an optional ``space`` section (the space rows: dt,
+steer_steps, Q, R, ...) the configuration plans with. Both are checked against the table when the
+file is read; overrides given to :func:`make_planner` go to the planner or the space by the table.
 
 ``make_planner(name, si, space)`` builds the planner, ``make_objective(name, si, space)`` its
 objective, ``list_planners()`` the known names; the CLI, the benchmark and Python use the same files.
@@ -17,11 +19,11 @@ from pathlib import Path
 from .. import resources
 from ..errors import InputError
 from ..yamlfile import read_mapping
+from . import parameters
+from .planner import LQRRRTstar
 
 OBJECTIVES = ("lqr", "path_length")
 OURS = "LQRRRTstar"
-SPACE_KEYS = ("dt", "steer_steps", "Q", "R", "reach_tolerance", "metric", "attitude_bin", "steer_model",
-              "connect_steps")
 
 
 @dataclass(frozen=True)
@@ -83,12 +85,19 @@ def parse_config(path: Path) -> PlannerConfig:
     for key, value in (("params", params), ("space", space)):
         if not isinstance(value, dict):
             raise InputError(f"{path.name}: {key}", value, "must be a mapping")
-    bad = sorted(set(space) - set(SPACE_KEYS))
-    if bad:
-        raise InputError(f"{path.name}: space.{bad[0]}", space[bad[0]], f"unknown; allowed: {list(SPACE_KEYS)}")
     if space and planner != OURS:
         raise InputError(f"{path.name}: space", space, f"only {OURS} takes a space section")
+    if planner == OURS:
+        _check_section(path.name, "params", "planner", params, "an LQR-RRT* parameter")
+        _check_section(path.name, "space", "space", space, "an LQRSpace setting")
     return PlannerConfig(name, planner, objective, str(doc.get("description", "")), dict(params), dict(space), Path(path))
+
+
+def _check_section(file: str, key: str, section: str, values: dict, owner: str) -> None:
+    try:
+        parameters.check(section, values, owner)
+    except InputError as exc:
+        raise type(exc)(f"{file}: {key}.{exc.field}", exc.value, exc.reason) from None
 
 
 def _camel(key: str) -> str:
@@ -99,20 +108,20 @@ def make_planner(name, si, space, checker=None, directory=None, **overrides):
     """An ``ob.Planner`` for configuration ``name`` on ``si``; ``overrides`` replace params.
 
     For LQR-RRT*, ``checker`` is the :class:`PositionChecker` (default: the one installed on ``si``
-    by :func:`ompl_lqr.planning.validity.install`); a ``space`` section gives it its own LQRSpace.
+    by :func:`ompl_lqr.planning.validity.install`); a ``space`` section (and overrides that are
+    space settings) gives it its own LQRSpace.
     """
     cfg = load_config(name, directory)
-    params = {**cfg.params, **overrides}
     if cfg.is_ours:
-        from .planner import LQRRRTstar
-
         checker = checker if checker is not None else _installed_checker(si)
-        plan_space = space.replace(**cfg.space) if cfg.space else space
         try:
-            planner = LQRRRTstar(si, plan_space, checker, name=cfg.name, **params)
-        except TypeError as exc:
-            raise InputError(f"{cfg.name}: params", params, f"bad parameter ({exc})") from None
-        return planner
+            extra_params, extra_space = parameters.split(overrides)
+            settings = {**cfg.space, **extra_space}
+            plan_space = space.replace(**settings) if settings else space
+            return LQRRRTstar(si, plan_space, checker, name=cfg.name, **{**cfg.params, **extra_params})
+        except InputError as exc:
+            raise type(exc)(f"{cfg.name}: {exc.field}", exc.value, exc.reason) from None
+    params = {**cfg.params, **overrides}
     from ompl import geometric as og
 
     planner = getattr(og, cfg.planner[3:])(si)

@@ -1,0 +1,121 @@
+"""The local LQRs behind the LQR metric and the linear steering, cached.
+
+For a target x the metric is V_x(x') = 1/2 (x' - x)' S (x' - x), S the steady-state Riccati solution
+of the model linearised (u = 0, series discretisation) at an operating point chosen by the space's
+``metric``: ``sample`` (x itself: the paper's "computed about the time-step which x_rand occurs"),
+``attitude_grid`` (x's attitude rounded to ``attitude_bin``, at rest: one LQR per cell) or ``goal``.
+One :class:`LinearEntry` (the discrete model, its LQR and the closed-loop powers the linear
+steering uses) per operating point, one :class:`LocalLQR` lookup per target state.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..lqr import dlqr
+from ..model.batched import AffineBatch
+from ..model.discretize import series_discretization
+
+
+@dataclass(frozen=True)
+class LocalLQR:
+    """The LQR about one state: V(x') = 1/2 dx'S dx + s'dx + c, u = K dx (dx = x' - x)."""
+
+    x: np.ndarray
+    S: np.ndarray
+    s: np.ndarray
+    c: float
+    K: np.ndarray
+    entry: int = -1     # index of the cached linear model (:class:`LinearEntry`) this LQR uses
+
+
+@dataclass(frozen=True)
+class LinearEntry:
+    """The discrete LQR about one operating point and its closed loop, precomputed for steering.
+
+    ``Phi[k] = A_cl^k`` (k = 0..horizon), ``KPhi[k] = K A_cl^k`` (the input after k steps per unit
+    initial offset), ``M[k] = Phi[k]' S Phi[k]`` (V after k steps = 1/2 dx0' M[k] dx0)."""
+
+    x_op: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    K: np.ndarray
+    S: np.ndarray
+    Phi: np.ndarray
+    KPhi: np.ndarray
+    M: np.ndarray
+    G: np.ndarray      # G[k] = sum_{j<k} A_cl^j: response to a constant drift per step
+
+
+class LQRCache:
+    """The :class:`LinearEntry` per operating point and the :class:`LocalLQR` per target state of
+    one :class:`~.space.LQRSpace` (its model, weights, step and metric settings); at most ``size``
+    state lookups are kept (oldest dropped)."""
+
+    def __init__(self, space, size: int = 50_000):
+        self.space = space
+        self.size = int(size)
+        self.entries: list[LinearEntry] = []
+        self._entry_index: dict[bytes, int] = {}
+        self._by_state: dict[bytes, LocalLQR] = {}
+        self.linearizations = 0
+
+    def operating_point(self, x) -> tuple[bytes, np.ndarray]:
+        """(cache key, linearisation point) of the LQR used for target ``x`` (see the space's
+        ``metric``): ``sample``: x itself; ``goal``: the goal (``goal_point``, else the held state);
+        ``attitude_grid``: at rest (velocities 0) at the attitude rounded to ``attitude_bin``
+        (systems without an attitude: every coordinate rounded)."""
+        sp = self.space
+        x = np.asarray(x, float)
+        if sp.metric == "sample":
+            return x.tobytes(), x
+        rest = sp.project(sp.x_fixed).copy()
+        rest[sp.rate_indices] = 0.0
+        if sp.metric == "goal":
+            return b"goal", (sp.goal_point if sp.goal_point is not None else rest)
+        if isinstance(sp.dynamics, AffineBatch):  # one linear model everywhere
+            return b"affine", rest
+        idx = sp.attitude_indices if sp.attitude_indices.size else np.arange(sp.nx)
+        q = np.round(x[idx] / sp.attitude_bin)
+        rest[idx] = q * sp.attitude_bin
+        return q.astype(np.int64).tobytes(), rest
+
+    def entry_for(self, key: bytes, x_op: np.ndarray) -> int:
+        """The index of the :class:`LinearEntry` about ``x_op`` (built on the first request of ``key``)."""
+        hit = self._entry_index.get(key)
+        if hit is not None:
+            return hit
+        sp = self.space
+        nx = sp.nx
+        A, B = sp.dynamics.jacobians(x_op, np.zeros(sp.nu))
+        Ad, Bd = series_discretization(np.asarray(A, float), np.asarray(B, float), sp.dt)
+        sol = dlqr(Ad, Bd, sp.Q, sp.R)
+        N = max(sp.connect_budget, sp.steer_steps)
+        Acl = Ad + Bd @ sol.K
+        Phi = np.empty((N + 1, nx, nx))
+        Phi[0] = np.eye(nx)
+        for k in range(N):
+            Phi[k + 1] = Acl @ Phi[k]
+        KPhi = np.einsum("ij,kjl->kil", sol.K, Phi[:N])
+        M = np.einsum("kji,jl,klm->kim", Phi, sol.S, Phi)
+        G = np.concatenate([np.zeros((1, nx, nx)), np.cumsum(Phi[:N], axis=0)])
+        self.entries.append(LinearEntry(x_op.copy(), Ad, Bd, sol.K, sol.S, Phi, KPhi, M, G))
+        self._entry_index[key] = len(self.entries) - 1
+        self.linearizations += 1
+        return len(self.entries) - 1
+
+    def local(self, x) -> LocalLQR:
+        """(S, s, c, K) of the LQR for target ``x`` (about its operating point, u = 0)."""
+        x = np.asarray(x, float)
+        key = x.tobytes()
+        hit = self._by_state.get(key)
+        if hit is not None:
+            return hit
+        e = self.entry_for(*self.operating_point(x))
+        ent = self.entries[e]
+        loc = LocalLQR(x.copy(), ent.S, np.zeros(self.space.nx), 0.0, ent.K, e)
+        if len(self._by_state) >= self.size:
+            self._by_state.pop(next(iter(self._by_state)))
+        self._by_state[key] = loc
+        return loc

@@ -1,0 +1,237 @@
+"""LQR steering on an :class:`~.space.LQRSpace`: the engines LQR-RRT*'s extend and connections use.
+
+* :func:`steer_linear`: many steers on the LINEAR closed loop about each target, one einsum over
+  the precomputed closed-loop powers of the target's :class:`~.local_lqr.LinearEntry` (the hot path).
+* :func:`steer_nonlinear`: many closed-loop rollouts u = clip(K (x - target)) on the nonlinear RK4
+  model in one vectorised loop, each stopped when it reaches its target or diverges.
+* :func:`steer_many` picks one by the space's ``steer_model``; :func:`steer` is one steer.
+* :func:`track_nonlinear`: a chain of edges flown on the nonlinear model with each edge's controller
+  (the check of a linearly planned path).
+
+A steer's cost is the LQR stage cost sum_k 1/2 (dx_k'Q dx_k + u_k'R u_k), dx relative to the target:
+for a linear system reaching the target that is exactly V_target(x_from).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..model.discretize import rk4_step
+from ..validation import as_array
+from .local_lqr import LocalLQR
+
+
+@dataclass
+class SteerBatch:
+    """m closed-loop rollouts: ``states`` (m, N+1, d) (rows past ``steps[i]`` repeat the end state),
+    ``controls`` (m, N, nu), ``steps`` (m,) steps taken, ``cost`` (m,), ``reached`` (m,)."""
+
+    states: np.ndarray
+    controls: np.ndarray
+    steps: np.ndarray
+    cost: np.ndarray
+    reached: np.ndarray
+    within_limits: np.ndarray | None = None   # (m,) controls inside the input limits (None: clipped)
+
+    def feasible(self) -> np.ndarray:
+        """(m,) reached and inside the input limits."""
+        return self.reached if self.within_limits is None else self.reached & self.within_limits
+
+    def trajectory(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(states (n+1, d), controls (n, nu)) of rollout ``i``."""
+        n = int(self.steps[i])
+        return self.states[i, : n + 1], self.controls[i, :n]
+
+
+@dataclass
+class Steer:
+    """One LQR steering result."""
+
+    states: np.ndarray
+    controls: np.ndarray
+    cost: float
+    reached: bool
+
+
+# ---------------------------------------------------------------------------- the nonlinear model
+def rk4(space, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """One RK4 step of length ``dt`` of the space's batched model for m rows (m, d), (m, nu)."""
+    return rk4_step(space.dynamics.f_batch, X, U, space.dt)
+
+
+def divergence_limit(space) -> float:
+    """A rollout whose state leaves |x_i| <= this (or whose pitch nears the Euler singularity)
+    has diverged: it is stopped *before* the next step, so no step overflows."""
+    return 1e3 * max(1.0, float(np.max(np.abs(np.r_[space.low, space.high]))))
+
+
+def diverging(space, X: np.ndarray) -> np.ndarray:
+    """(m,) rows of X that are non-finite, beyond :func:`divergence_limit`, or (robots) within
+    0.1 rad of pitch = +-pi/2 where the ZYX Euler rates blow up."""
+    X = np.atleast_2d(X)
+    bad = ~(np.abs(X).max(axis=1) <= divergence_limit(space))    # NaN-safe
+    if space.attitude_indices.size == 3:
+        bad |= ~(np.abs(X[:, space.attitude_indices[1]]) <= 0.5 * np.pi - 0.1)
+    return bad
+
+
+def steer_nonlinear(space, X0, targets, K, S, max_steps: int | None = None) -> SteerBatch:
+    """m closed-loop LQR rollouts at once: from X0[i] towards targets[i] under gain K[i] (nu, d),
+    reach test with S[i] (d, d). Each stops when it reaches its target (end state := target)."""
+    nx, nu = space.nx, space.nu
+    X = np.array(X0, float, ndmin=2)
+    T = np.asarray(targets, float).reshape(X.shape)
+    K = np.asarray(K, float).reshape(X.shape[0], nu, nx)
+    S = np.asarray(S, float).reshape(X.shape[0], nx, nx)
+    N = space.steer_steps if max_steps is None else int(max_steps)
+    m = X.shape[0]
+    states = np.empty((m, N + 1, nx))
+    controls = np.zeros((m, N, nu))
+    states[:, 0] = X
+    steps = np.full(m, N)
+    cost = np.zeros(m)
+    dx = X - T
+    v0 = 0.5 * np.einsum("mi,mij,mj->m", dx, S, dx)
+    tol = space.reach_tolerance * np.maximum(v0, 1e-12)
+    reached = v0 <= tol
+    steps[reached] = 0
+    active = ~reached
+    _roll(space, X, T, K, S, N, states, controls, steps, cost, reached, active, tol)
+    return SteerBatch(states, controls, steps, cost, reached)
+
+
+def _roll(space, X, T, K, S, N, states, controls, steps, cost, reached, active, tol) -> None:
+    for k in range(N):
+        if not active.any():
+            states[:, k + 1:] = states[:, k:k + 1]
+            break
+        dx = X - T
+        U = np.clip(np.einsum("mij,mj->mi", K, dx), space.u_low, space.u_high)
+        U[~active] = 0.0
+        stage = 0.5 * (np.einsum("mi,ij,mj->m", dx, space.Q, dx) + np.einsum("mi,ij,mj->m", U, space.R, U))
+        diverged = active & diverging(space, X)
+        if diverged.any():  # the closed loop is blowing up (e.g. near the Euler singularity): stop there
+            steps[diverged] = k
+            active &= ~diverged
+            U[diverged] = 0.0
+        cost += np.where(active, stage, 0.0)
+        # only live rows are stepped (stopped ones from their target, a harmless point)
+        X_next = rk4(space, np.where(active[:, None], X, T), U)
+        X = np.where(active[:, None], X_next, X)
+        controls[:, k] = U
+        dx = X - T
+        v = 0.5 * np.einsum("mi,mij,mj->m", dx, S, dx)
+        now = active & (v <= tol)
+        if now.any():
+            X[now] = T[now]
+            steps[now] = k + 1
+            reached |= now
+            active &= ~now
+        states[:, k + 1] = X
+
+
+# ---------------------------------------------------------------------------- the linear closed loop
+def steer_linear(space, X0, targets, entries, max_steps: int | None = None) -> SteerBatch:
+    """m steers on the LINEAR closed loop about each target in one einsum: with dx = x - target,
+    u = K dx and the model linearised at the operating point x_op (at rest),
+    dx_{k+1} = A_cl dx_k + g, g = (A - I)(target - x_op) (nonzero when the target moves), so
+    dx_k = A_cl^k dx_0 + G_k g. entries[i] is the :class:`~.local_lqr.LinearEntry` id of target i
+    (one id for all). A steer reaches its target at the first k with V_k <= reach_tolerance V_0
+    (end state := target; only rest targets can be reached); cost = the stage-cost sum over the
+    taken steps (= V_0 - V_k for a rest target); ``within_limits``: every input inside limits."""
+    nx = space.nx
+    X = np.array(X0, float, ndmin=2)
+    T = np.asarray(targets, float).reshape(X.shape)
+    m = X.shape[0]
+    N = space.steer_steps if max_steps is None else int(max_steps)
+    ids = np.broadcast_to(np.asarray(entries, int), (m,))
+    dx0 = X - T
+    if np.all(ids == ids[0]):
+        ent = space.entry(int(ids[0]))
+        if ent.Phi.shape[0] <= N:
+            raise InputError("max_steps", N, f"exceeds the precomputed horizon {ent.Phi.shape[0] - 1}")
+        g = (T - ent.x_op) @ (ent.A - np.eye(nx)).T       # drift of a target that moves
+        # (k, d, d) @ (d, m) -> (k, d, m): plain matmuls (BLAS), not multi-operand einsum
+        dX = (np.matmul(ent.Phi[: N + 1], dx0.T) + np.matmul(ent.G[: N + 1], g.T)).transpose(2, 0, 1)
+        K = np.broadcast_to(ent.K, (m,) + ent.K.shape)
+        S = np.broadcast_to(ent.S, (m,) + ent.S.shape)
+    else:
+        ents = [space.entry(int(i)) for i in ids]
+        g = np.stack([(T[j] - e.x_op) @ (e.A - np.eye(nx)).T for j, e in enumerate(ents)])
+        dX = (np.matmul(np.stack([e.Phi[: N + 1] for e in ents]), dx0[:, None, :, None])
+              + np.matmul(np.stack([e.G[: N + 1] for e in ents]), g[:, None, :, None]))[..., 0]
+        K = np.stack([e.K for e in ents])
+        S = np.stack([e.S for e in ents])
+    U = np.matmul(dX[:, :N], np.swapaxes(K, 1, 2))
+    V = 0.5 * (np.matmul(dX, S) * dX).sum(axis=2)
+    tol = space.reach_tolerance * np.maximum(V[:, 0], 1e-12)
+    hit = V <= tol[:, None]
+    reached = hit.any(axis=1)
+    steps = np.where(reached, np.argmax(hit, axis=1), N)
+    k = np.arange(N + 1)
+    after = k[None, :] >= steps[:, None]                      # (m, N+1): at/after the end
+    end = np.where(reached[:, None], 0.0, dX[np.arange(m), steps])
+    dX = np.where(after[:, :, None], end[:, None, :], dX)
+    U = np.where(after[:, :N, None], 0.0, U)
+    within = np.all((U >= space.u_low) & (U <= space.u_high), axis=(1, 2))
+    live = ~after[:, :N]
+    cost = 0.5 * (((dX[:, :N] @ space.Q) * dX[:, :N]).sum(axis=2) + ((U @ space.R) * U).sum(axis=2))
+    cost = np.where(live, cost, 0.0).sum(axis=1)
+    return SteerBatch(T[:, None, :] + dX, U, steps, cost, reached, within)
+
+
+# ---------------------------------------------------------------------------- dispatch and flights
+def steer_many(space, X0, targets, locals_, max_steps: int | None = None) -> SteerBatch:
+    """Steer X0[i] -> targets[i] with the LQR ``locals_[i]`` (a LocalLQR or a list of them) on
+    the model ``steer_model`` says (linear closed loop, or clipped nonlinear RK4 rollout)."""
+    X = np.array(X0, float, ndmin=2)
+    locs = [locals_] * X.shape[0] if isinstance(locals_, LocalLQR) else list(locals_)
+    if space.steer_model == "linear":
+        return steer_linear(space, X, targets, np.array([l.entry for l in locs]), max_steps)
+    return steer_nonlinear(space, X, targets, np.array([l.K for l in locs]), np.array([l.S for l in locs]),
+                           max_steps)
+
+
+def steer(space, x_from, x_to, max_steps: int | None = None) -> Steer:
+    """The LQR steering from ``x_from`` towards ``x_to``, truncated at ``max_steps`` (default
+    ``steer_steps``): (states (n+1, d), controls (n, nu), cost, reached)."""
+    x_from = as_array(x_from, "x_from", (space.nx,))
+    x_to = as_array(x_to, "x_to", (space.nx,))
+    out = steer_many(space, x_from[None], x_to[None], space.local(x_to), max_steps)
+    xs, us = out.trajectory(0)
+    return Steer(xs.copy(), us.copy(), float(out.cost[0]), bool(out.reached[0]))
+
+
+def track_nonlinear(space, x0, targets, steps) -> tuple[np.ndarray, np.ndarray]:
+    """Fly a chain of edges on the nonlinear RK4 model: edge j runs u = clip(K_j (x - t_j)) for
+    steps[j] steps (K_j of target t_j). Returns (states (sum+1, d), controls (sum, nu)); a flight
+    that diverges (:func:`diverging`) stops there, so it returns fewer states than sum + 1."""
+    x = np.asarray(x0, float)[None].copy()
+    xs, us = [x[0].copy()], []
+    for t, n in zip(np.asarray(targets, float), steps):
+        K = space.local(t).K
+        for _ in range(int(n)):
+            if diverging(space, x)[0]:
+                return np.array(xs), np.array(us).reshape(-1, space.nu)
+            u = np.clip((x - t) @ K.T, space.u_low, space.u_high)
+            x = rk4(space, x, u)
+            xs.append(x[0].copy())
+            us.append(u[0])
+    return np.array(xs), np.array(us).reshape(-1, space.nu)
+
+
+def edge_cost(space, states, controls, target) -> float:
+    """The LQR stage cost of a trajectory measured relative to ``target`` (its end state)."""
+    dx = np.asarray(states, float)[:-1] - np.asarray(target, float)
+    u = np.asarray(controls, float)
+    return float(0.5 * (np.einsum("ni,ij,nj->", dx, space.Q, dx) + np.einsum("ni,ij,nj->", u, space.R, u)))
+
+
+def limit_scale(controls: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
+    """The largest alpha in (0, 1] with alpha * controls inside [low, high] (linear in the offset)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        over = np.maximum(np.where(controls > 0, controls / high, 0.0), np.where(controls < 0, controls / low, 0.0))
+    worst = float(np.nanmax(over)) if over.size else 0.0
+    return 1.0 if worst <= 1.0 else 0.999 / worst
