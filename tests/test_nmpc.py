@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from ompl_lqr.control import make_controller
-from ompl_lqr.control.nmpc import NonlinearMPC, derivative_functions, rk4_function
+from ompl_lqr.control.nmpc import NonlinearMPC
+from ompl_lqr.control.step_function import derivative_functions, rk4_function
 from ompl_lqr.control.ocp import OcpSpec, multiple_shooting, single_shooting
 from ompl_lqr.control.reference import rest_to_rest_reference
 from ompl_lqr.control.simulator import simulate
@@ -328,7 +329,7 @@ def test_failed_alpaqa_compile_falls_back_to_the_plugin(plant, reference, monkey
         raise OSError("cmake: not found")
 
     monkeypatch.setattr(panoc, "compile_problem", broken)
-    monkeypatch.setattr("ompl_lqr.control.nmpc._alpaqa_usable", lambda compiled: True)
+    monkeypatch.setattr("ompl_lqr.control.nmpc_solvers._alpaqa_usable", lambda compiled: True)
     ctrl = controller("nmpc", plant, compiled="auto")
     assert ctrl.solver == "alpaqa"
     ctrl.reset(reference, np.zeros(6))
@@ -371,7 +372,7 @@ def test_payload_parameter_matches_baked_in_payload_without_recompiling(plant, r
         np.testing.assert_allclose(got, fixed.solve(1.4, x0), atol=1e-6)
         if mass == 0.0:
             light = got
-    assert len(problems) == 1 and shared._panoc is not None            # one compiled problem, reused
+    assert len(problems) == 1 and shared.backend.compiled_problem is not None           # one compiled problem, reused
     assert np.abs(got - light).max() > 1e-3                             # the payload mattered
     with pytest.raises(InputError, match="payload"):
         shared.set_payload(-1.0)
@@ -382,7 +383,7 @@ def test_payload_parameter_matches_baked_in_payload_without_recompiling(plant, r
 def test_payload_step_matches_the_baked_in_model(astrobee, rng):
     """The robot's (x, u, payload) RK4 step (the PANOC problem's) equals SymbolicModel.with_payload's
     RK4 step, and the single-shooting cost and keep-outs agree for two payloads (no compile)."""
-    from ompl_lqr.control.nmpc import fix_theta, payload_step
+    from ompl_lqr.control.step_function import fix_theta, payload_step
     from ompl_lqr.model.symbolic import SymbolicModel
 
     F = payload_step(astrobee, 0.1)

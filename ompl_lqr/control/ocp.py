@@ -133,6 +133,30 @@ class OcpSpec:
                 + self.n_obstacles * self.dim ** 2 + self.n_theta)
 
 
+# Padding obstacles (keep-out slots the current keep-outs do not fill): a sphere of radius
+# DUMMY_RADIUS whose centre sits 2 radii from the measured position at every step, so
+# h = (p-c)'P(p-c) stays ~4 >= 1 over the horizon with a gradient of ~4 / DUMMY_RADIUS: inactive and
+# harmless to scaling.
+DUMMY_RADIUS = 100.0
+
+
+def padded_shapes(shapes: np.ndarray, slots: int) -> np.ndarray:
+    """(slots, 3, 3): the keep-outs' shape matrices ``shapes`` (M, 3, 3), then the dummies'."""
+    shapes = np.asarray(shapes, float).reshape(-1, 3, 3)
+    dummy = np.broadcast_to(np.eye(3) / DUMMY_RADIUS**2, (slots - shapes.shape[0], 3, 3))
+    return np.concatenate([shapes, dummy])
+
+
+def padded_centers(centers: np.ndarray, slots: int, position: np.ndarray) -> np.ndarray:
+    """(N, slots, 3): the keep-outs' centres per stage ``centers`` (N, M, 3), then the dummies' (far
+    from the measured ``position``)."""
+    n_dummy = slots - centers.shape[1]
+    if not n_dummy:
+        return centers
+    far = np.asarray(position, float) + np.array([2 * DUMMY_RADIUS, 0.0, 0.0])
+    return np.concatenate([centers, np.broadcast_to(far, (centers.shape[0], n_dummy, 3))], axis=1)
+
+
 def _matrix(value, name: str, n: int) -> np.ndarray:
     arr = as_array(value, name)
     if arr.ndim == 1:
