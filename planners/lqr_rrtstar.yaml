@@ -15,7 +15,7 @@ params:
   verify_nonlinear: true  # fly every reported solution on the nonlinear model; drop colliding ones
   interpolated_attitude: 0.5  # with a turn > attitude_band: this share of samples near the start->goal attitude interpolated at their progress
   max_attitude_step: 0.4  # rad: an extension turns at most this much (linear edge model; fewer rejected flights)
-space:                    # LQRSpace settings this configuration plans with
+space:                    # LQRSpace settings this configuration plans with (table: docs/planning.md)
   dt: 0.2                 # s, RK4 step and LQR discretisation
   steer_steps: 15         # step budget of one extension
   metric: attitude_grid   # sample | attitude_grid | goal: where the LQR metric is linearised

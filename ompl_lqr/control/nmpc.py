@@ -31,7 +31,6 @@ from __future__ import annotations
 import logging
 import time
 
-import casadi as ca
 import numpy as np
 
 from ..errors import InputError, ModelError
@@ -112,9 +111,10 @@ class NonlinearMPC(Controller):
         self.keepout_slots = max(len(self.problem.keepouts), int(max_keepouts or 0))
         self.model = PredictionModel.build(system, self.dt, self.backend, self.formulation, step=step,
                                            dynamics=dynamics, compiled=compiled, cache_dir=cache_dir)
-        self.compiled = self.model.compiled
-        if (self.F.size1_in(0), self.F.size1_in(1)) != (self.problem.nx, self.problem.nu):
-            raise ModelError(f"step Function is ({self.F.size1_in(0)}, {self.F.size1_in(1)}), the system "
+        self.compiled, self.payload_is_parameter = self.model.compiled, self.model.payload_is_parameter
+        F = self.model.F
+        if (F.size1_in(0), F.size1_in(1)) != (self.problem.nx, self.problem.nu):
+            raise ModelError(f"step Function is ({F.size1_in(0)}, {F.size1_in(1)}), the system "
                              f"({self.problem.nx}, {self.problem.nu})")
         self._solvers: dict[bytes, tuple] = {}
         self.nlp: Nlp | None = None
@@ -124,28 +124,11 @@ class NonlinearMPC(Controller):
         """The back-end's name (``alpaqa``, ``ipopt``, ...; see :mod:`.nmpc_solvers`)."""
         return self.backend.name
 
-    @property
-    def tol(self) -> float:
-        return self.backend.tol
-
     def _check_formulation(self) -> None:
         if self.formulation not in self.backend.formulations:
             raise InputError("solver", self.backend.name, self.backend.formulation_error)
 
     # ------------------------------------------------------------------ the prediction model
-    @property
-    def F(self) -> ca.Function:
-        """The step (x, u) -> x_next at the current payload."""
-        return self.model.F
-
-    @property
-    def payload_is_parameter(self) -> bool:
-        return self.model.payload_is_parameter
-
-    @property
-    def payload(self) -> float:
-        return self.model.payload
-
     def set_payload(self, mass: float) -> None:
         """Fly with ``mass`` kg at the end-effector from the next :meth:`reset` on (no rebuild: the
         payload is a parameter of the compiled problem). Only when :attr:`payload_is_parameter`."""
@@ -265,7 +248,7 @@ class NonlinearMPC(Controller):
 
     def _theta(self, nlp) -> np.ndarray | None:
         """The step's model parameters: the payload when it is one."""
-        return np.array([self.payload]) if nlp.spec.n_theta else None
+        return np.array([self.model.payload]) if nlp.spec.n_theta else None
 
     def initial_guess(self, x: np.ndarray, Xr: np.ndarray, Ur: np.ndarray) -> np.ndarray:
         """Shifted previous solution, else the reference (inputs clipped to U)."""
@@ -325,7 +308,7 @@ class NonlinearMPC(Controller):
             # the next steps (they are reported in constraints["max_gap"])
             accepted = usable
         else:
-            feasible = violation <= max(self.feasibility_tol, 10 * self.tol)
+            feasible = violation <= max(self.feasibility_tol, 10 * self.backend.tol)
             accepted = usable and feasible and (converged or self.accept_inexact)
             if accepted and not converged:
                 info.flags.append("inexact")
@@ -376,7 +359,7 @@ class NonlinearMPC(Controller):
             return w[nlp.x_index].copy()
         xs = [x]
         for u in w[nlp.u_index]:
-            xs.append(np.asarray(self.F(xs[-1], u)).ravel())
+            xs.append(np.asarray(self.model.F(xs[-1], u)).ravel())
         return np.array(xs)
 
     def solve(self, t: float, x) -> np.ndarray:

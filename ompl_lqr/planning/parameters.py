@@ -72,21 +72,18 @@ class Parameter:
             return value
         return self._check_number(value)
 
-    def _check_number(self, value):
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-            raise InputError(self.name, value, f"must be {self.describe()}")
-        if not math.isfinite(float(value)):
-            raise InputError(self.name, value, f"must be finite: {self.describe()}")
-        if self.kind == "int":
-            if float(value) != int(value):
-                raise InputError(self.name, value, f"must be an integer: {self.describe()}")
-            value = int(value)
-        else:
-            value = float(value)
+    def _check_number(self, given):
+        if isinstance(given, (bool, np.bool_)) or not isinstance(given, numbers.Real):
+            raise InputError(self.name, given, f"must be {self.describe()}")
+        if not math.isfinite(float(given)):
+            raise InputError(self.name, given, f"must be finite: {self.describe()}")
+        if self.kind == "int" and float(given) != int(given):
+            raise InputError(self.name, given, f"must be an integer: {self.describe()}")
+        value = int(given) if self.kind == "int" else float(given)
         below = self.low is not None and (value <= self.low if self.open_low else value < self.low)
         above = self.high is not None and (value >= self.high if self.open_high else value > self.high)
         if below or above:
-            raise InputError(self.name, value, f"must be {self.describe()}")
+            raise InputError(self.name, given, f"must be {self.describe()}")
         return value
 
     def range_text(self) -> str:
@@ -233,6 +230,6 @@ def markdown_table() -> str:
     rows = ["| name | section | type | range | default | meaning |", "|---|---|---|---|---|---|"]
     for p in PARAMETERS:
         default = "null" if p.default is None else str(p.default).lower() if p.kind == "bool" else str(p.default)
-        meaning = p.help + (f" (null: {p.none})" if p.none is not None else "")
+        meaning = p.help + (f"; null: {p.none}" if p.none is not None else "")
         rows.append(f"| `{p.name}` | {p.section} | {p.kind} | {p.range_text()} | {default} | {meaning} |")
     return "\n".join(rows) + "\n"

@@ -62,6 +62,9 @@ class LQRSpace:
         u_fixed = np.zeros(full_nu)
         states, inputs, self.dynamics = self._choose_dynamics(system, planned, x_fixed, u_fixed)
         self.state_map = StateMap(states, inputs, x_fixed, u_fixed)
+        m = self.state_map         # its index and held arrays, under the names callers use
+        self.planned, self.inputs, self.x_fixed, self.u_fixed = m.states, m.inputs, m.x_fixed, m.u_fixed
+        self.full_nx, self.full_nu = m.full_nx, m.full_nu
         d, m = self.planned.size, self.inputs.size
         self.nx, self.nu = d, m
         low, high = bounds if bounds is not None else (None, None)
@@ -183,31 +186,6 @@ class LQRSpace:
         return s
 
     # ------------------------------------------------------------------ planned <-> full
-    @property
-    def planned(self) -> np.ndarray:
-        """Indices of the planned coordinates in the full state."""
-        return self.state_map.states
-
-    @property
-    def inputs(self) -> np.ndarray:
-        return self.state_map.inputs
-
-    @property
-    def x_fixed(self) -> np.ndarray:
-        return self.state_map.x_fixed
-
-    @property
-    def u_fixed(self) -> np.ndarray:
-        return self.state_map.u_fixed
-
-    @property
-    def full_nx(self) -> int:
-        return self.state_map.full_nx
-
-    @property
-    def full_nu(self) -> int:
-        return self.state_map.full_nu
-
     def embed(self, xs) -> np.ndarray:
         """Planned states (..., d) -> full states (..., full_nx), the rest held at ``x_fixed``."""
         return self.state_map.embed(xs)
