@@ -7,34 +7,19 @@ import pytest
 
 from ompl_lqr.control import make_controller
 from ompl_lqr.control.nmpc import NonlinearMPC
-from ompl_lqr.control.step_function import derivative_functions, rk4_function
+from ompl_lqr.control.step_function import rk4_function
 from ompl_lqr.control.ocp import OcpSpec, multiple_shooting, single_shooting
 from ompl_lqr.control.reference import rest_to_rest_reference
 from ompl_lqr.control.simulator import simulate
 from ompl_lqr.errors import InputError
-from ompl_lqr.model.limits import ActuatorLimits
 from ompl_lqr.model.system import DynamicsFunction
 from ompl_lqr.scene.ellipsoid import EllipsoidSet, Motion
-
-DRAG = 0.3
-
-
-def drag_dynamics() -> ca.Function:
-    """A nonlinear 3-D point mass: p'' = u - c |v| v (quadratic drag, |v| smoothed at 0)."""
-    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 3)
-    v = x[3:]
-    return ca.Function("f", [x, u], [ca.vertcat(v, u - DRAG * ca.sqrt(ca.sumsqr(v) + 1e-4) * v)])
+from _nmpc_world import KEEP, LIMITS, drag_dynamics, drag_plant, massive_dynamics
 
 
 @pytest.fixture(scope="module")
 def plant():
-    f = drag_dynamics()
-    x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 3)
-    jac = ca.Function("f_jac", [x, u], [ca.jacobian(f(x, u), x), ca.jacobian(f(x, u), u)])
-    # (jacobians passed explicitly: DynamicsFunction names its own CasADi Jacobian 'jac', which
-    # CasADi 3.8 rejects as a reserved name)
-    return DynamicsFunction(f, 6, 3, jacobians=lambda xv, uv: tuple(np.asarray(m) for m in jac(xv, uv)),
-                            name="drag_point")
+    return drag_plant()
 
 
 @pytest.fixture(scope="module")
@@ -44,9 +29,6 @@ def reference(plant):
     ref.meta["kind"] = "retimed"
     return ref
 
-
-KEEP = EllipsoidSet.from_semi_axes([[1.0, 0.05, 0.0]], [0.3, 0.3, 0.3])
-LIMITS = ActuatorLimits.symmetric([1.0, 1.0, 1.0])
 
 
 def controller(name, plant, **kw):
@@ -195,21 +177,6 @@ def test_compiled_and_interpreted_agree(plant, reference, tmp_path):
         np.testing.assert_allclose(plans[1], plans[0], atol=1e-7, rtol=0)
 
 
-@pytest.mark.compiler
-def test_compiled_derivatives_match(tmp_path):
-    from ompl_lqr.model import codegen
-
-    F = rk4_function(drag_dynamics(), 0.1)
-    funs = derivative_functions(F)
-    compiled = codegen.compile_functions(funs, name="test_nmpc_step", cache_dir=tmp_path)
-    assert codegen.is_compiled(compiled[0])
-    x, u = ca.MX.sym("x", 6), ca.MX.sym("u", 3)
-    jac = [ca.Function("J", [x, u], [ca.jacobian(G(x, u), ca.vertcat(x, u))]) for G in (F, compiled[0])]
-    rng = np.random.default_rng(0)
-    xv, uv = rng.normal(size=6), rng.normal(size=3)
-    np.testing.assert_allclose(np.asarray(jac[1](xv, uv)), np.asarray(jac[0](xv, uv)), atol=1e-12)
-
-
 def test_bad_settings_are_typed_errors(plant):
     with pytest.raises(InputError, match="horizon"):
         controller("nmpc", plant, horizon=0)
@@ -339,13 +306,6 @@ def test_failed_alpaqa_compile_falls_back_to_the_plugin(plant, reference, monkey
 
 
 # ---------------------------------------------------------------------------- payload as a parameter
-def massive_dynamics() -> ca.Function:
-    """The drag point mass carrying a payload m [kg] on a 1 kg body: p'' = u / (1 + m) - c |v| v."""
-    x, u, m = ca.SX.sym("x", 6), ca.SX.sym("u", 3), ca.SX.sym("m")
-    v = x[3:]
-    return ca.Function("f", [x, u, m], [ca.vertcat(v, u / (1 + m) - DRAG * ca.sqrt(ca.sumsqr(v) + 1e-4) * v)])
-
-
 def baked(mass: float) -> ca.Function:
     x, u = ca.SX.sym("x", 6), ca.SX.sym("u", 3)
     return ca.Function("f", [x, u], [massive_dynamics()(x, u, mass)])
@@ -378,39 +338,6 @@ def test_payload_parameter_matches_baked_in_payload_without_recompiling(plant, r
         shared.set_payload(-1.0)
     with pytest.raises(InputError, match="payload"):
         controller("nmpc-ms", plant).set_payload(1.0)
-
-
-def test_payload_step_matches_the_baked_in_model(astrobee, rng):
-    """The robot's (x, u, payload) RK4 step (the PANOC problem's) equals SymbolicModel.with_payload's
-    RK4 step, and the single-shooting cost and keep-outs agree for two payloads (no compile)."""
-    from ompl_lqr.control.step_function import fix_theta, payload_step
-    from ompl_lqr.model.symbolic import SymbolicModel
-
-    F = payload_step(astrobee, 0.1)
-    sym = SymbolicModel.from_robot(astrobee)
-    N, nx, nu = 3, astrobee.nx, astrobee.nu
-    shapes = np.eye(3)[None] / 0.3 ** 2
-    kw = dict(Q=np.eye(nx), R=0.1 * np.eye(nu), P_N=2 * np.eye(nx), u_min=-np.ones(nu), u_max=np.ones(nu),
-              shapes=shapes)
-    shared = single_shooting(OcpSpec(F, N, **kw))
-    fun = ca.Function("fg", [shared.nlp["x"], shared.nlp["p"]], [shared.nlp["f"], shared.nlp["g"]])
-    x0 = astrobee.hover_state([0.1, 0.2, 0.3], [0.1, -0.1, 0.2], [0.3, 0.4])
-    U = rng.normal(scale=0.3, size=N * nu)
-    Xr, Ur, C = rng.normal(size=(N + 1, nx)), rng.normal(size=(N, nu)), rng.normal(size=(N, 1, 3))
-    for mass in (0.0, 1.0):
-        step = sym.with_payload(mass).rk4(0.1)
-        np.testing.assert_allclose(np.asarray(F(x0, U[:nu], mass)).ravel(), np.asarray(step(x0, U[:nu])).ravel(),
-                                   atol=1e-12)
-        np.testing.assert_allclose(np.asarray(fix_theta(F, mass)(x0, U[:nu])).ravel(),
-                                   np.asarray(step(x0, U[:nu])).ravel(), atol=1e-12)
-        bake = single_shooting(OcpSpec(step, N, **kw))
-        ref = ca.Function("fg", [bake.nlp["x"], bake.nlp["p"]], [bake.nlp["f"], bake.nlp["g"]])
-        got = fun(U, shared.spec.parameter(x0, Xr, Ur, C, theta=[mass]))
-        want = ref(U, bake.spec.parameter(x0, Xr, Ur, C))
-        for a, b in zip(got, want):
-            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10, atol=1e-10)
-    with pytest.raises(InputError, match="theta"):
-        shared.spec.parameter(x0, Xr, Ur, C)                          # the payload is not optional
 
 
 def test_weights_are_parameters_of_the_panoc_cost(plant):

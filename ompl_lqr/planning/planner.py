@@ -39,11 +39,9 @@ from .validity import PositionChecker
 class LQRRRTstar(ob.Planner):
     """LQR-RRT* on an :class:`LQRSpace`, collision checks by a :class:`PositionChecker`.
 
-    ``params``: the planner parameters of :data:`~.parameters.PARAMETERS` (``goal_bias``,
-    ``gamma``, ``k_nearest``, ``max_near``, ``max_candidates``, ``seed``, ``stop_on_first``,
-    ``attitude_band``, ``sample_rates``, ``connect_goal``, ``verify_nonlinear``,
-    ``interpolated_attitude``, ``max_attitude_step``); each is a validated attribute (a bad value
-    is an InputError naming it), the rest keep the table's defaults.
+    ``params``: the planner rows of :data:`~.parameters.PARAMETERS` (``goal_bias``, ``gamma``, ...,
+    docs/planning.md lists them); each is a validated attribute (a bad value is an InputError
+    naming it), the ones not given keep the table's defaults.
     """
 
     def __init__(self, si, space: LQRSpace, checker: PositionChecker, *, name: str = "LQRRRTstar", **params):
@@ -78,11 +76,7 @@ class LQRRRTstar(ob.Planner):
     # ------------------------------------------------------------------ tree
     def _reset(self) -> None:
         self.nodes = Tree(self.space.nx, self.space.nu)
-        self.iterations = 0
-        self.rewires = 0
-        self.solutions_found = 0
-        self.goal_connections = 0
-        self.rejected_solutions = 0
+        self.iterations = self.rewires = self.solutions_found = self.goal_connections = self.rejected_solutions = 0
         self.nonlinear_check = None
         self._last_V = None
         self._box = (self.space.low, self.space.high)
