@@ -175,7 +175,8 @@ class NonlinearMPC(Controller):
         inputs = self.problem.inputs
         rows = tuple(range(self.problem.nx))[self.problem.keepouts.position]
         W = self.problem.weights
-        spec = OcpSpec(self.model.nlp_step, self.N, W.Q, W.R, QN, inputs.lower, inputs.upper, rows, self._shapes(), self.keepout_margin)
+        spec = OcpSpec(self.model.nlp_step, self.N, W.Q, W.R, QN, inputs.lower, inputs.upper, rows, self._shapes(),
+                       self.keepout_margin)
         nlp = FORMULATIONS[self.formulation](spec)
         try:
             nlp, S = self.backend.build(nlp, QN, self._scaling_point)

@@ -87,6 +87,8 @@ class SolverBackend:
 
     def fallback_backend(self) -> "SolverBackend":
         """The :attr:`fallback` back-end with the same settings and tolerance."""
+        if self.fallback is None:
+            raise BackendUnavailable(f"{self.name} has no fallback solver")
         return SOLVERS[self.fallback](dataclasses.replace(self.settings, tol=self.tol))
 
     def reset(self) -> None:
