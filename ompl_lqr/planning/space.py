@@ -197,13 +197,6 @@ class LQRSpace:
         """Full state(s) -> planned coordinates."""
         return self.state_map.project(x_full)
 
-    @property
-    def state_map(self):
-        """The planned <-> full map as a :class:`~ompl_lqr.model.state_map.StateMap`."""
-        from ..model.state_map import StateMap
-
-        return StateMap(self.planned, self.inputs, self.x_fixed, self.u_fixed)
-
     def to_trajectory(self, states, controls, meta: dict | None = None) -> Trajectory:
         """Planned states (N+1, d) and controls (N, nu) at step ``dt`` -> a full-state Trajectory
         (kind "planned"; the last input row repeats the hold input)."""
