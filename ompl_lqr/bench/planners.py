@@ -6,7 +6,7 @@ scene gives one experiment per objective in use (``<scene>-lqr``: LQR-RRT*, RRT*
 BIT*, ...; ``<scene>-path_length``: stock RRT*, RRTConnect). All experiments go into one log per
 scene and one SQLite database (``readBenchmarkLog`` + ``computeViews``: Planner Arena's format).
 
-What the Benchmark cannot record we measure in its events (notes, section 4):
+What the Benchmark cannot record we measure in its events (docs/planning.md, 'OMPL 2.0.1 from Python'):
 * ``PostRunEvent`` custom columns are not saved, so the solved path of every run is copied out in
   the event and post-processed afterwards (LQR cost, control effort, settling time, clearance);
 * our Python planner cannot declare progress properties, so its time to first solution comes

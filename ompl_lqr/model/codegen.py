@@ -6,12 +6,12 @@ model (geometry, payload, step length) builds a new library and an unchanged one
 Builds go to a temporary name and are renamed into place, so concurrent processes never load a
 half-written library.
 
-Optimisation defaults to ``-O1``: the notes (nmpc-timings.md) measured 327 s at -O3 against 52 s at
--O1 for a large derivative library. Measured here (astrobee_arm, 2 shared cores): the RK4 step and
-its Jacobians (``SymbolicModel.compiled_rk4``, 11k lines / 245 kB of C) compile in 1.3-1.6 s at
--O1 (0.7 s -O0, 2.9 s -O2, 2.1 s -O3 -march=native) and ``f`` alone in 0.2 s; a cached library
-loads in 35 ms. -O1 runs the step 3.7x faster than -O0 and within 5 % of -O3 (Jacobians: -O3 is
-30 % faster, 22 against 32 us).
+Optimisation defaults to ``-O1``: a large CasADi derivative library took 327 s to build at -O3
+against 52 s at -O1 (measured when the NMPC was first built; docs/symbolic.md). Measured here
+(astrobee_arm, 2 shared cores): the RK4 step and its Jacobians (``SymbolicModel.compiled_rk4``,
+11k lines / 245 kB of C) compile in 1.3-1.6 s at -O1 (0.7 s -O0, 2.9 s -O2, 2.1 s -O3
+-march=native) and ``f`` alone in 0.2 s; a cached library loads in 35 ms. -O1 runs the step 3.7x
+faster than -O0 and within 5 % of -O3 (Jacobians: -O3 is 30 % faster, 22 against 32 us).
 
 Without a compiler, or when compiling or loading fails, the interpreted Functions are returned
 (with a warning on the ``ompl_lqr.codegen`` logger), so callers never need a second code path.

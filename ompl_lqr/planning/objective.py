@@ -3,7 +3,7 @@
 motionCost(a, b) = V_b(a) = 1/2 (a - b)' S_b (a - b): the LQR cost-to-go of steering a to b, S_b
 the Riccati solution about b (cached per state in the :class:`~ompl_lqr.planning.space.LQRSpace`).
 For a linear system this is exactly the closed-loop LQR cost of the edge LQR-RRT* would steer;
-stateCost is 0. Both pure virtuals are defined (notes: a missing one raises in C++), costToGo is
+stateCost is 0. Both pure virtuals are defined (a missing one raises in C++: docs/planning.md, 'OMPL 2.0.1 from Python'), costToGo is
 never called by C++ in OMPL 2.0.1. motionCostHeuristic is 0, trivially admissible (the LQR cost is
 not a metric, so no cheaper bound is safe).
 """

@@ -148,7 +148,7 @@ class ValidityChecker(ob.StateValidityChecker):
 class MotionValidator(ob.MotionValidator):
     """OMPL motion check of the straight segment s1 -> s2 at the checker's resolution (finer than
     the smallest keep-out), all interpolated points in one call. The 3-argument C++ overload calls
-    this one and never fills ``lastValid`` (notes, section 1)."""
+    this one and never fills ``lastValid`` (docs/planning.md, 'OMPL 2.0.1 from Python')."""
 
     def __init__(self, si, space, checker: PositionChecker):
         super().__init__(si)
