@@ -14,8 +14,54 @@ def test_shipped_models_have_paper_sizes(astrobee):
     # Table 1: 7 + 1 + 1 + 4 kg
     assert astrobee.total_mass() == pytest.approx(13.0)
     real = RobotModel.load("astrobee_real")
-    assert real.total_mass() == pytest.approx(9.5838 + 0.1623 + 0.1033)
+    assert real.total_mass() == pytest.approx(sum(REAL_MASSES.values()), abs=1e-6)
     assert np.allclose(real.limits.upper[:3], [0.849, 0.406, 0.486])
+
+
+# The real Astrobee's masses [kg] and where they come from (docs/model.md, "astrobee_real").
+REAL_MASSES = {
+    "base (iss.config world_inertia_mass)": 9.583788668,
+    "arm bay (macro_perching_arm.urdf.xacro)": 0.3078,
+    "proximal link (xacro)": 0.1623,
+    "distal link (xacro)": 0.1033,
+    "gripper: 2 proximal fingers + left / right distal fingers (xacro)": 0.04 + 0.04 + 0.0116026396896178 + 0.02285,
+}
+XACRO_DISTAL_TO_GRIPPER_COM = np.array([-0.073369, 0.002547, -0.049614])  # the fingers' boxes at mid-range
+
+
+def test_real_astrobee_has_every_body_of_the_perching_arm():
+    real = RobotModel.load("astrobee_real")
+    m = real.pin_model
+    by_joint = {m.names[j]: m.inertias[j] for j in range(1, m.njoints)}
+    assert by_joint["root_joint"].mass == pytest.approx(9.583788668 + 0.3078)      # base + bay (fixed to it)
+    assert by_joint["arm_proximal_joint"].mass == pytest.approx(0.1623)
+    gripper = REAL_MASSES["gripper: 2 proximal fingers + left / right distal fingers (xacro)"]
+    distal = by_joint["arm_distal_joint"]
+    assert distal.mass == pytest.approx(0.1033 + gripper)                          # distal link + gripper
+    # the gripper's centre of mass sits where the xacro's fingers put it, relative to the distal joint
+    expected = (0.1033 * np.array([0.0, 0.0, -0.02]) + gripper * XACRO_DISTAL_TO_GRIPPER_COM) / (0.1033 + gripper)
+    assert np.allclose(distal.lever, expected, atol=1e-6)
+    assert np.allclose(real.limits.upper[6:], [1.0, 1.0])                         # xacro prox/dist_effort
+
+
+def test_real_astrobee_urdf_inertias_are_physical():
+    """Every link has an <inertial> (PyBullet reads 1 kg for a link without one), and every link's
+    inertia is a real body's: positive, triangle inequality, radius of gyration under 0.1 m for the arm
+    (the xacro's placeholder 0.02705 kg m^2 on the 0.16 kg proximal link would be 0.41 m)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(RobotModel.load("astrobee_real").urdf).getroot()
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        assert inertial is not None, f"link {link.get('name')} has no <inertial>"
+        mass = float(inertial.find("mass").get("value"))
+        a = {k: float(v) for k, v in inertial.find("inertia").attrib.items()}
+        inertia = np.array([[a["ixx"], a["ixy"], a["ixz"]], [a["ixy"], a["iyy"], a["iyz"]],
+                            [a["ixz"], a["iyz"], a["izz"]]])
+        principal = np.linalg.eigvalsh(inertia)
+        assert principal.min() > 0 and 2 * principal.max() <= principal.sum() + 1e-12, link.get("name")
+        if link.get("name") != "base_link":
+            assert np.sqrt(principal.max() / mass) < 0.1, link.get("name")
 
 
 def test_state_conversion_roundtrip(astrobee, rng):
@@ -33,8 +79,15 @@ def test_rate_matrix_matches_pinocchio_rpy_jacobian(rng):
         assert np.allclose(rot.rotation(eul), pin.rpy.rpyToMatrix(eul), atol=1e-12)
 
 
-def test_dynamics_satisfy_equation_of_motion(astrobee, rng):
+@pytest.fixture(scope="module", params=["astrobee_arm", "astrobee_real"])
+def shipped(request) -> RobotModel:
+    """Each shipped robot (the paper's and the real Astrobee's light arm)."""
+    return RobotModel.load(request.param)
+
+
+def test_dynamics_satisfy_equation_of_motion(shipped, rng):
     """G(x) a + D(x, v) v = tau in pinocchio's coordinates: the paper's Eq. (roboteom)."""
+    astrobee = shipped
     for _ in range(10):
         x, u = random_state(astrobee, rng), rng.normal(size=astrobee.nu)
         q, v = astrobee.to_pinocchio(x)
@@ -50,7 +103,8 @@ def test_dynamics_satisfy_equation_of_motion(astrobee, rng):
         assert np.allclose((x2 - x) / h, xdot, atol=1e-5)
 
 
-def test_analytical_jacobians_match_finite_differences(astrobee, rng):
+def test_analytical_jacobians_match_finite_differences(shipped, rng):
+    astrobee = shipped
     for _ in range(10):
         x, u = random_state(astrobee, rng), rng.normal(size=astrobee.nu)
         A, B = astrobee.jacobians(x, u)
@@ -96,8 +150,9 @@ def test_end_effector_moves_with_arm(astrobee):
     assert not np.allclose(astrobee.end_effector_position(x), p0)
 
 
-def test_free_flight_conserves_momentum(astrobee, rng):
+def test_free_flight_conserves_momentum(shipped, rng):
     """No gravity in orbit: with u = 0 the centre of mass does not accelerate."""
+    astrobee = shipped
     for _ in range(5):
         x = random_state(astrobee, rng)
         q, v = astrobee.to_pinocchio(x)

@@ -1,0 +1,71 @@
+# The paper's 10-part pyramid assembly (pyramid_assembly.yaml) flown by the real Astrobee: the
+# measured base and the whole perching arm (data/robots/astrobee_real.*, sources: docs/model.md), the
+# flight software's force / torque limits and the arm's joint rate limit. Same file as
+# pyramid_assembly.yaml but for the robot, the name and arm.move_time (tests/test_real_astrobee_mission.py
+# checks that); results beside the paper model's: docs/benchmarks.md ("Mission on the real Astrobee").
+# Run: ompl-lqr assemble --scenario pyramid_assembly_real
+name: pyramid_assembly_real
+description: the 10-part pyramid built by the real Astrobee (measured mass properties, flight limits)
+robot: astrobee_real
+
+bounds:
+  position: {low: [-1.0, -1.5, -1.0], high: [3.5, 1.5, 1.5]}
+  velocity: 0.2            # m/s per axis (Astrobee nominal flight mode)
+  attitude_rate: 0.1745    # rad/s per axis
+
+start: {position: [-0.5, -0.6, 0.1], attitude: [0.0, 0.0, -1.570796]}
+
+printer:                   # cube keep-out; printed parts wait at `pickup` (part centre)
+  center: [0.0, 0.5, 0.0]
+  size: 0.5
+  pickup: [0.0, 0.0, 0.0]
+
+part:
+  semi_axes: [0.1, 0.1, 0.1]   # physical part [m]
+  mass: 1.0                    # [kg] added to the end-effector while held (robot.set_payload); deliberate:
+                               # the paper keeps the mass unchanged, `mass: 0` runs that (docs/tutorial.md)
+
+robot_radius: 0.25         # the base is a ball of this radius for the planners (Astrobee flight software)
+safety_factor: 1.2         # the paper's P_obs safety factor: part semi-axes x 1.2, then grown by the ball
+planning_margin: 0.05      # legs are planned with a 0.30 m ball, and the carried part kept 0.05 m clear of
+                           # placed parts (ompl_lqr/mission/margins.py); the checks use the 0.25 m ball
+
+structure:                 # the scene module's pyramid helper: 6 + 3 + 1 parts, bottom layer first
+  layout: pyramid
+  base_center: [1.1, 0.25, -0.2]
+  spacing: 0.4             # centre distance of neighbouring parts [m]
+  levels: 3
+
+arm:
+  grasp: [0.785398, 0.0]   # pi/4 rad while holding a part (paper)
+  retract: [0.0, 0.0]      # 0 rad while moving empty
+  move_time: 12.5          # s per arm move: the quintic move's peak rate 1.875 (pi/4) / 12.5 = 0.118 rad/s
+                           # stays under the arm's 0.12 rad/s joint limit (macro_perching_arm.urdf.xacro);
+                           # the paper's model moves in 2 s
+
+approach:
+  yaw: -1.570796           # preferred heading: the arm points along +y (printer and structure both at +y)
+  order: far_first         # within a layer, the parts farthest along the arm direction first
+  retreat: 0.2             # back-off after a release [m] ...
+  retreat_rise: 0.5        # ... climbing 0.5 m per metre
+  yaw_candidates: 24
+
+planner:
+  name: lqr_rrtstar
+  time_per_leg: 1.0        # planning budget per leg [s]; doubled on a retry
+  retries: 2
+  smoothing: true          # shortcut the planner's path (OMPL PathSimplifier, densely re-checked)
+  retime:                  # LQR re-timing of the smoothed path (Q = I, R = input_weight I)
+    input_weight: 0.02
+    advance_tol: 0.25      # the set-point runs this far ahead [m, rad]
+    final_tol: 0.005
+
+controller:
+  name: nmpc
+  dt: 0.1                  # control step [s]
+  horizon: 10              # the paper's N_p
+  settle_time: 1.0         # simulated past the reference end [s]
+
+checks:
+  placement_tolerance: 0.05   # |end-effector at release - part target| [m]
+  clearance_step: 0.01        # clearance samples at most this far apart along a flown path [m]
