@@ -80,35 +80,33 @@ def test_rate_matrix_matches_pinocchio_rpy_jacobian(rng):
 
 
 @pytest.fixture(scope="module", params=["astrobee_arm", "astrobee_real"])
-def shipped(request) -> RobotModel:
+def robot(request) -> RobotModel:
     """Each shipped robot (the paper's and the real Astrobee's light arm)."""
     return RobotModel.load(request.param)
 
 
-def test_dynamics_satisfy_equation_of_motion(shipped, rng):
+def test_dynamics_satisfy_equation_of_motion(robot, rng):
     """G(x) a + D(x, v) v = tau in pinocchio's coordinates: the paper's Eq. (roboteom)."""
-    astrobee = shipped
     for _ in range(10):
-        x, u = random_state(astrobee, rng), rng.normal(size=astrobee.nu)
-        q, v = astrobee.to_pinocchio(x)
-        a = pin.aba(astrobee.pin_model, astrobee.data, q, v, u)
-        G, D = astrobee.mass_matrix(x), astrobee.coriolis_matrix(x)
+        x, u = random_state(robot, rng), rng.normal(size=robot.nu)
+        q, v = robot.to_pinocchio(x)
+        a = pin.aba(robot.pin_model, robot.data, q, v, u)
+        G, D = robot.mass_matrix(x), robot.coriolis_matrix(x)
         assert np.allclose(G @ a + D @ v, u, atol=1e-10)
         # And f's rates are the time derivative of the coordinates: check by a tiny Euler step.
-        xdot = astrobee.f(x, u)
+        xdot = robot.f(x, u)
         h = 1e-7
-        q2 = pin.integrate(astrobee.pin_model, q, v * h)
+        q2 = pin.integrate(robot.pin_model, q, v * h)
         v2 = v + a * h
-        x2 = astrobee.from_pinocchio(q2, v2)
+        x2 = robot.from_pinocchio(q2, v2)
         assert np.allclose((x2 - x) / h, xdot, atol=1e-5)
 
 
-def test_analytical_jacobians_match_finite_differences(shipped, rng):
-    astrobee = shipped
+def test_analytical_jacobians_match_finite_differences(robot, rng):
     for _ in range(10):
-        x, u = random_state(astrobee, rng), rng.normal(size=astrobee.nu)
-        A, B = astrobee.jacobians(x, u)
-        Afd, Bfd = finite_difference_jacobians(astrobee.f, x, u)
+        x, u = random_state(robot, rng), rng.normal(size=robot.nu)
+        A, B = robot.jacobians(x, u)
+        Afd, Bfd = finite_difference_jacobians(robot.f, x, u)
         assert np.allclose(A, Afd, atol=1e-6)
         assert np.allclose(B, Bfd, atol=1e-6)
 
@@ -150,12 +148,11 @@ def test_end_effector_moves_with_arm(astrobee):
     assert not np.allclose(astrobee.end_effector_position(x), p0)
 
 
-def test_free_flight_conserves_momentum(shipped, rng):
+def test_free_flight_conserves_momentum(robot, rng):
     """No gravity in orbit: with u = 0 the centre of mass does not accelerate."""
-    astrobee = shipped
     for _ in range(5):
-        x = random_state(astrobee, rng)
-        q, v = astrobee.to_pinocchio(x)
-        a = pin.aba(astrobee.pin_model, astrobee.data, q, v, np.zeros(astrobee.nu))
-        pin.centerOfMass(astrobee.pin_model, astrobee.data, q, v, a)
-        assert np.allclose(astrobee.data.acom[0], 0.0, atol=1e-12)
+        x = random_state(robot, rng)
+        q, v = robot.to_pinocchio(x)
+        a = pin.aba(robot.pin_model, robot.data, q, v, np.zeros(robot.nu))
+        pin.centerOfMass(robot.pin_model, robot.data, q, v, a)
+        assert np.allclose(robot.data.acom[0], 0.0, atol=1e-12)
