@@ -8,12 +8,14 @@ from ompl_lqr.planning import solution
 
 
 def _solved():
+    """A seeded tree grown by an iteration budget (not wall time: the same tree on any load)."""
     pr = problem()
     p = pr.make_planner("lqr_rrtstar", seed=1)
     pr.ss.setPlanner(p)
-    pr.ss.solve(0.01)
+    pr.ss.solve(ob.PlannerTerminationCondition(lambda: True))   # set-up only: root and goal
     while p.best_node < 0 and p.iterations < 2000:
-        pr.ss.solve(0.2)
+        budget = iter(range(200))
+        pr.ss.solve(ob.PlannerTerminationCondition(lambda: next(budget, None) is None))
     assert p.best_node >= 0
     return pr, p
 
