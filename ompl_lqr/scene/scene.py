@@ -16,7 +16,7 @@ from pydantic import BeforeValidator, PrivateAttr, ValidationError, field_valida
 
 from .. import resources
 from ..validation import check_symmetric_psd
-from ..errors import InputError, SceneError
+from ..errors import InputError, SceneError, in_file
 from ..yamlfile import read_mapping, validation_error
 from .ellipsoid import EllipsoidSet, Motion, ellipsoid_matrix
 from .keepouts import KeepOuts
@@ -227,8 +227,11 @@ class Scene(FileHeader):
     @classmethod
     def from_yaml(cls, path: str | Path) -> "Scene":
         path = Path(path)
-        doc = read_mapping(path, "file", "scene", SceneError)
-        return cls.from_dict(doc, path.parent, str(path))
+        doc = read_mapping(path, "scene file", "scene", SceneError)
+        try:
+            return cls.from_dict(doc, path.parent, str(path))
+        except InputError as exc:   # the start/goal and mesh checks: say which file
+            raise in_file(exc, str(path)) from None
 
     @classmethod
     def load(cls, name_or_path: str | Path) -> "Scene":
