@@ -17,6 +17,8 @@ zero. LQR-RRT*'s own planned trajectory is timed: its LQR steering at ``meta["dt
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -74,12 +76,79 @@ class Trajectory:
 
     @classmethod
     def load(cls, path: str | Path) -> "Trajectory":
+        """A trajectory file (module doc); anything else (empty, truncated, text, a pickle, arrays of
+        the wrong type or shape, more than MAX_SAMPLES samples) is an InputError naming the file."""
         path = Path(path)
+
+        def fail(reason: str) -> InputError:
+            return InputError("trajectory file", str(path), f"cannot read a trajectory: {reason}")
+
+        try:
+            with open(path, "rb") as fh:
+                head = fh.read(8)
+        except OSError as exc:
+            raise fail(f"{exc.strerror or exc}") from None
+        if not head.startswith(b"PK"):
+            raise fail(f"{_looks_like(head)}, not an .npz (a zip of numpy arrays)")
         try:
             with np.load(path, allow_pickle=False) as data:
-                return cls(data["t"], data["x"], data["u"], json.loads(str(data["meta"])))
-        except (OSError, KeyError, ValueError) as exc:
-            raise InputError("trajectory file", str(path), f"cannot read a trajectory ({exc})") from None
+                missing = [k for k in ARRAYS if k not in data.files]
+                if missing:
+                    raise fail(f"no array {missing[0]!r} (has {sorted(data.files)})")
+                _check_sizes(data, fail)
+                arrays = {k: data[k] for k in ARRAYS}
+        except InputError:
+            raise
+        except ValueError as exc:
+            if "allow_pickle" in str(exc):
+                raise fail("an array holds Python objects (pickled data, never loaded: unsafe)") from None
+            raise fail(f"a damaged .npz? (ValueError: {' '.join(str(exc).split())[:120]})") from None
+        except (OSError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+            raise fail(f"a damaged or truncated .npz? ({type(exc).__name__}: "
+                       f"{' '.join(str(exc).split())[:120]})") from None
+        for key in ("t", "x", "u"):
+            if arrays[key].dtype.kind not in "fiu":
+                raise fail(f"array {key!r} holds {arrays[key].dtype} values, not numbers")
+        try:
+            meta = json.loads(str(arrays["meta"]))
+        except ValueError:
+            raise fail("array 'meta' is not a JSON text") from None
+        if not isinstance(meta, dict):
+            raise fail(f"'meta' must be a JSON object, got {type(meta).__name__}")
+        try:
+            traj = cls(arrays["t"], arrays["x"], arrays["u"], meta)
+        except InputError as exc:
+            raise fail(f"{exc.field}: {exc.reason}") from None
+        if len(traj) == 0:
+            raise fail("has no samples")
+        return traj
+
+
+ARRAYS = ("t", "x", "u", "meta")
+MAX_SAMPLES = 10_000_000   # rows of one file (~1.3 GB of states for a 16-state robot): refuse, do not allocate
+
+
+def _check_sizes(data, fail) -> None:
+    """Refuse arrays longer than MAX_SAMPLES rows from their headers, before reading them."""
+    for key in ("t", "x", "u"):
+        with data.zip.open(f"{key}.npy") as fh:
+            version = np.lib.format.read_magic(fh)
+            read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            shape = read(fh)[0]
+        if len(shape) and shape[0] > MAX_SAMPLES:
+            raise fail(f"array {key!r} has {shape[0]} samples, more than the {MAX_SAMPLES} allowed")
+
+
+def _looks_like(head: bytes) -> str:
+    if not head:
+        return "the file is empty"
+    if head.startswith(b"\x93NUMPY"):
+        return "it is a single numpy array (.npy)"
+    if head[:1] == b"\x80":
+        return "it is a Python pickle (never loaded: unsafe)"
+    if all(32 <= b < 127 or b in (9, 10, 13) for b in head):
+        return "it is a text file"
+    return "unknown binary content"
 
 
 def untimed_path(states, state_map, kind: str, meta: dict | None = None, layout=None) -> Trajectory:

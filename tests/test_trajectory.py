@@ -54,3 +54,27 @@ def test_untimed_path_has_the_full_state_and_says_what_was_planned(astrobee, tmp
     np.testing.assert_array_equal(back.u, np.zeros((3, 8)))
     assert back.meta["planned_states"] == lay.base_states.tolist()
     assert back.meta["state_names"] == lay.state_names() and back.meta["input_names"] == lay.input_names()
+
+
+def test_a_file_with_too_many_samples_is_refused_from_its_header(tmp_path, monkeypatch):
+    import ompl_lqr.trajectory as trajectory
+
+    path = Trajectory(np.arange(50.0), np.zeros((50, 2)), np.zeros((50, 1))).save(tmp_path / "t.npz")
+    monkeypatch.setattr(trajectory, "MAX_SAMPLES", 49)
+    with pytest.raises(InputError, match="50 samples, more than the 49 allowed"):
+        Trajectory.load(path)
+
+
+def test_a_full_disk_is_a_typed_error_naming_the_file(tmp_path, monkeypatch):
+    import errno
+
+    from ompl_lqr.errors import OutputError
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(np, "savez_compressed", full)
+    with pytest.raises(OutputError, match="cannot write it \\(No space left on device\\)") as err:
+        Trajectory(np.arange(2.0), np.zeros((2, 1)), np.zeros((2, 1))).save(tmp_path / "t.npz")
+    assert err.value.value == str(tmp_path / "t.npz")
+    assert list(tmp_path.iterdir()) == []          # no temporary file left behind
