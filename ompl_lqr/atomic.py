@@ -7,6 +7,8 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
+from .errors import OutputError
+
 
 @contextmanager
 def atomic_path(path: str | Path):
@@ -19,6 +21,9 @@ def atomic_path(path: str | Path):
     try:
         yield Path(tmp)
         os.replace(tmp, path)
+    except OSError as exc:   # full disk, read-only, ...: a typed one-line error naming the file
+        Path(tmp).unlink(missing_ok=True)
+        raise OutputError("output file", str(path), f"cannot write it ({exc.strerror or exc})") from exc
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

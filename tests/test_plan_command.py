@@ -82,3 +82,40 @@ def test_plan_keeps_finished_steps_when_a_later_one_fails(scene_file, tmp_path, 
 def test_plan_unknown_scene_is_a_typed_error(tmp_path, capsys):
     assert main(["plan", "--scene", "no_such_scene", "--out", str(tmp_path / "o")]) == 2
     assert "no_such_scene" in capsys.readouterr().err
+
+
+WALLED = {**SMALL_SCENE, "name": "walled_in",
+          "obstacles": {"meshes": [{"name": "wall", "box": [0.2, 3.0, 3.0], "center": [0.75, 0.0, 0.0]}]}}
+
+
+def test_an_approximate_path_is_an_error_unless_accepted(tmp_path, capsys):
+    """The goal lies behind a wall spanning the bounds: RRT* ends short of it. That must not look
+    like success (exit 0 and a re-timed trajectory ending far from the goal)."""
+    scene = tmp_path / "walled_in.yaml"
+    scene.write_text(yaml.safe_dump(WALLED))
+    out = tmp_path / "refused"
+    assert main(["plan", "--scene", str(scene), "--planner", "rrtstar", "--time", "0.3", "--out", str(out)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "only an approximate path" in lines[0]
+    left = float(lines[0].split(" ends ")[1].split(" m ")[0])
+    assert left > 0.3                                   # the wall is 0.2 m thick plus the robot's 0.25 m ball
+    s = json.loads((out / "summary.json").read_text())
+    assert s["exact"] is False and s["goal_distance_m"] == pytest.approx(left, abs=1e-3) and "approximate" in s["error"]
+    assert not (out / "path.npz").exists()
+
+    kept = tmp_path / "kept"
+    assert main(["plan", "--scene", str(scene), "--planner", "rrtstar", "--time", "0.3", "--out", str(kept),
+                 "--accept-approximate"]) == 0
+    for name in ("path.npz", "smoothed.npz", "retimed.npz"):
+        meta = Trajectory.load(kept / name).meta
+        assert meta["approximate"] is True and meta["goal_distance_m"] > 0.3
+
+
+def test_start_equal_to_goal_says_so_before_planning(tmp_path, capsys):
+    doc = {**SMALL_SCENE, "goal": {**SMALL_SCENE["goal"], "position": SMALL_SCENE["start"]["position"]}}
+    scene = tmp_path / "same.yaml"
+    scene.write_text(yaml.safe_dump(doc))
+    assert main(["plan", "--scene", str(scene), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "goal.position" in err and "nothing to plan" in err and "expected a path" not in err
+    assert not (tmp_path / "o").exists()

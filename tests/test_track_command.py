@@ -81,3 +81,21 @@ def test_track_example_runs(monkeypatch, tmp_path, capsys):
                    run_name="__main__")
     out = capsys.readouterr().out
     assert "lqr" in out and "ltv-mpc" in out and (tmp_path / "track_example" / "flown_summary.json").is_file()
+
+
+def test_an_approximate_reference_flies_only_when_accepted(trajectory_file, tmp_path):
+    ref = Trajectory.load(trajectory_file)
+    ref.meta.update(approximate=True, goal_distance_m=0.8)
+    path = ref.save(tmp_path / "approx.npz")
+    with pytest.raises(InputError, match="only approximately .*0.800 m"):
+        run_track(["--trajectory", str(path), "--controller", "lqr", "--out", str(tmp_path / "no")])
+    assert not (tmp_path / "no").exists()
+    assert run_track(["--trajectory", str(path), "--controller", "lqr", "--accept-approximate",
+                      "--settle", "0", "--out", str(tmp_path / "yes")]) == 0
+
+
+def test_the_flight_length_is_bounded_before_any_work(trajectory_file, tmp_path):
+    ref = Trajectory.load(trajectory_file)
+    long = Trajectory(ref.t * 1e6, ref.x, ref.u, ref.meta).save(tmp_path / "long.npz")   # ~5e6 s
+    with pytest.raises(InputError, match="controller steps, more than the 1000000 allowed"):
+        run_track(["--trajectory", str(long), "--out", str(tmp_path / "x")])

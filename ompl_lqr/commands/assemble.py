@@ -7,17 +7,21 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
+
+from ..output_dir import check_output_dir
+from . import argtypes
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--scenario", default=None, metavar="FILE",
                         help="scenario YAML file or shipped name (default: pyramid_assembly)")
-    parser.add_argument("--parts", type=int, default=None, metavar="N", help="build only the first N parts")
+    parser.add_argument("--parts", type=argtypes.positive_int, default=None, metavar="N",
+                        help="build only the first N parts")
     parser.add_argument("--planner", default=None, metavar="NAME", help="named planner (planners/*.yaml)")
     parser.add_argument("--controller", default=None, metavar="NAME",
                         help="controller: nmpc | ltv-mpc | lqr (or any registered name)")
-    parser.add_argument("--time-per-leg", type=float, default=None, metavar="S", help="planning budget per leg [s]")
+    parser.add_argument("--time-per-leg", type=argtypes.positive, default=None, metavar="S",
+                        help="planning budget per leg [s]")
     parser.add_argument("--out", default="out/assemble", metavar="DIR", help="output folder (default out/assemble)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -27,9 +31,9 @@ def run(args) -> int:
     from ..mission.report import write_outputs
     from ..mission.scenario import Scenario
 
+    out = check_output_dir(args.out)
     scenario = Scenario.load(args.scenario).with_overrides(
         parts=args.parts, planner=args.planner, controller=args.controller, time_per_leg=args.time_per_leg)
-    out = Path(args.out)
     quiet = getattr(args, "quiet", False)
     start = time.perf_counter()
     mission = AssemblyMission(scenario, out, seed=args.seed, progress=not (quiet or args.no_progress))

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from . import argtypes
+
 
 def add_arguments(parser) -> None:
     from ..bench.planners import DEFAULT_PLANNERS
@@ -17,8 +19,8 @@ def add_arguments(parser) -> None:
                         help="scene names or YAML files (default printer_to_site)")
     parser.add_argument("--planners", nargs="+", default=list(DEFAULT_PLANNERS),
                         help=f"planner configurations (default: {' '.join(DEFAULT_PLANNERS)})")
-    parser.add_argument("--time", type=float, default=10.0, help="time per run [s] (default 10)")
-    parser.add_argument("--runs", type=int, default=20, help="runs per planner (default 20)")
+    parser.add_argument("--time", type=argtypes.positive, default=10.0, help="time per run [s] (default 10)")
+    parser.add_argument("--runs", type=argtypes.positive_int, default=20, help="runs per planner (default 20)")
     parser.add_argument("--out", default="runs/bench", help="output directory (default runs/bench)")
     parser.add_argument("--smoother", default="shortcut", choices=("shortcut", "ompl", "lqr", "none"),
                         help="post-processing smoother applied to every planner's path")
@@ -42,12 +44,15 @@ def format_table(results: dict) -> str:
 
 def run(args) -> int:
     from ..bench.planners import run_benchmark
-    from ..errors import InputError
+    from ..output_dir import check_output_dir
+    from ..planning import registry
+    from ..scene.scene import Scene
 
-    if args.runs < 1:
-        raise InputError("--runs", args.runs, "must be >= 1")
-    if not args.time > 0:
-        raise InputError("--time", args.time, "must be positive")
+    check_output_dir(args.out)
+    for name in args.planners:      # every named file read (and checked) before the first run
+        registry.load_config(name)
+    for scene in args.scenes:
+        Scene.load(scene)
     results = run_benchmark(args.scenes, args.planners, args.time, args.runs, Path(args.out), args.seed,
                             args.smoother)
     print(format_table(results))

@@ -3,13 +3,15 @@ run past five ellipsoidal keep-outs; writes bench-mpc.md and bench-mpc.json to -
 from __future__ import annotations
 
 from ..errors import InputError
+from ..output_dir import check_output_dir
+from . import argtypes
 
 
 def add_arguments(parser) -> None:
     from ..bench.mpc import CONTROLLERS
 
     parser.add_argument("--robot", default="astrobee_arm", help="shipped robot name or YAML/URDF path")
-    parser.add_argument("--steps", type=int, default=200, help="closed-loop steps of 0.1 s (default 200)")
+    parser.add_argument("--steps", type=argtypes.positive_int, default=200, help="closed-loop steps of 0.1 s (default 200)")
     parser.add_argument("--controllers", default=",".join(CONTROLLERS),
                         help=f"comma-separated subset of {','.join(CONTROLLERS)} (default all)")
     parser.add_argument("--out", default="out/bench-mpc", help="output folder (default out/bench-mpc)")
@@ -19,6 +21,7 @@ def run(args) -> int:
     from ..bench import mpc
     from ..model import RobotModel
 
+    check_output_dir(args.out)
     labels = [c.strip() for c in args.controllers.split(",") if c.strip()]
     unknown = [c for c in labels if c not in mpc.CONTROLLERS]
     if not labels or unknown:

@@ -6,11 +6,12 @@ import numpy as np
 from ..model.discretize import DiscreteModel
 from ..lqr import dlqr
 from ..model import RobotModel
+from . import argtypes
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--robot", default="astrobee_arm", help="shipped robot name or YAML/URDF path")
-    parser.add_argument("--dt", type=float, default=0.1, help="discretisation step [s]")
+    parser.add_argument("--dt", type=argtypes.positive, default=0.1, help="discretisation step [s]")
 
 
 def run(args) -> int:

@@ -15,7 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import write_json
-from ..errors import OmplLqrError, PlanningError
+from ..errors import InputError, OmplLqrError, PlanningError
+from ..output_dir import check_output_dir
+from . import argtypes
 
 log = logging.getLogger(__name__)
 
@@ -23,10 +25,13 @@ log = logging.getLogger(__name__)
 def add_arguments(parser) -> None:
     parser.add_argument("--scene", required=True, help="scene YAML file or shipped scene name (printer_to_site, ...)")
     parser.add_argument("--planner", default="lqr_rrtstar", help="planner configuration name (planners/*.yaml)")
-    parser.add_argument("--time", type=float, default=5.0, help="planning time [s] (default 5)")
+    parser.add_argument("--time", type=argtypes.positive, default=5.0, help="planning time [s] (default 5)")
     parser.add_argument("--out", default=None, help="output directory (default runs/plan_<scene>_<planner>)")
     parser.add_argument("--smoother", default="shortcut", choices=("shortcut", "ompl", "lqr", "none"),
                         help="shortcut: seeded straight-line shortcuts (reproducible, default); ompl: PathSimplifier.simplifyMax; lqr: LQR-steer shortcuts")
+    parser.add_argument("--accept-approximate", action="store_true",
+                        help="go on with a path that ends short of the goal (marked approximate in every file); "
+                             "without it an approximate result is an error")
 
 
 def planner_overrides(name: str, seed: int) -> dict:
@@ -48,17 +53,22 @@ def path_trajectory(problem, result):
                         getattr(space.system, "layout", None))
 
 
-def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: int, smoother: str = "shortcut") -> dict:
-    """The whole pipeline (module doc); returns the summary."""
+def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: int, smoother: str = "shortcut",
+             accept_approximate: bool = False) -> dict:
+    """The whole pipeline (module doc); returns the summary. An approximate planning result (a path
+    ending short of the goal) is a PlanningError giving the distance left, unless ``accept_approximate``."""
+    from ..planning import registry
     from ..planning.postprocess import PostprocessOptions, postprocess
     from ..planning.problem import PlanningProblem
     from ..scene.scene import Scene
     from ..trajectory import untimed_path
-    from ..viz.planning_plots import plot_path_vs_smoothed, plot_retimed_vs_smoothed
 
-    out = Path(out)
+    out = check_output_dir(out)
+    scene = Scene.load(scene_spec)
+    _check_query(scene)
+    registry.load_config(planner)
     out.mkdir(parents=True, exist_ok=True)
-    summary: dict = {"scene": scene_spec, "planner": planner, "time_budget": plan_time, "seed": seed,
+    summary: dict = {"scene": scene.name, "planner": planner, "time_budget": plan_time, "seed": seed,
                      "smoother": smoother, "steps_done": []}
 
     def done(step: str) -> None:
@@ -66,8 +76,6 @@ def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: i
         write_json(out / "summary.json", summary)
 
     try:
-        scene = Scene.load(scene_spec)
-        summary["scene"] = scene.name
         problem = PlanningProblem.from_scene(scene)
         result = problem.solve(planner, time=plan_time, **planner_overrides(planner, seed))
         summary.update(status=result.status, exact=result.exact, planning_time=result.planning_time,
@@ -76,22 +84,35 @@ def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: i
         if not result.solved:
             raise PlanningError(f"{planner} found no path in {plan_time:g} s ({result.status})")
         summary["path_states"] = int(len(result.states))
-        path_trajectory(problem, result).save(out / "path.npz")
+        if not result.exact:
+            left = goal_distance(problem, result.states[-1])
+            summary["goal_distance_m"] = left
+            if not accept_approximate:
+                raise PlanningError(f"{planner} found only an approximate path in {plan_time:g} s: it ends "
+                                    f"{left:.3f} m from the goal of scene {scene.name} (goal walled in? more --time? "
+                                    f"--accept-approximate keeps it)")
+            log.warning("approximate path kept (--accept-approximate): it ends %.3f m from the goal", left)
+        approximate = {"approximate": True, "goal_distance_m": summary["goal_distance_m"]} if not result.exact else {}
+        planned = path_trajectory(problem, result)
+        planned.meta.update(approximate)
+        planned.save(out / "path.npz")
         done("plan")
 
         processed = postprocess(problem, result.states, rng=np.random.default_rng(seed),
                                 options=PostprocessOptions(smoother=smoother))
         sm, rt = processed.smoothing, processed.retiming
-        untimed_path(sm.path, problem.space.state_map, "smoothed", {"method": sm.method},
+        untimed_path(sm.path, problem.space.state_map, "smoothed", {"method": sm.method, **approximate},
                      getattr(problem.space.system, "layout", None)).save(out / "smoothed.npz")
         summary.update(smoothing=sm.summary(), smoothing_length_gain=sm.length_gain, smoothing_cost_gain=sm.cost_gain)
         done("smooth")
 
-        rt.trajectory.meta.update(scene=scene.name, planner=planner)
+        rt.trajectory.meta.update(scene=scene.name, planner=planner, **approximate)
         rt.trajectory.save(out / "retimed.npz")
         summary.update({k: v for k, v in processed.summary().items() if k != "smoothing"})
         summary["min_clearance"] = rt.min_clearance
         done("retime")
+
+        from ..viz.planning_plots import plot_path_vs_smoothed, plot_retimed_vs_smoothed
 
         space = problem.space
         plot_path_vs_smoothed(result.states, sm.path, out / "fig5_path_vs_smoothed.png",
@@ -107,11 +128,27 @@ def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: i
     return summary
 
 
+def goal_distance(problem, state) -> float:
+    """Position distance [m] from a planned state (planned coordinates) to the problem's goal."""
+    idx = list(problem.checker.position_indices)
+    return float(np.linalg.norm(np.asarray(state, dtype=float)[idx] - problem.goal[idx]))
+
+
+def _check_query(scene) -> None:
+    """A start that already satisfies the goal leaves nothing to plan: say so before planning."""
+    gap = float(np.linalg.norm(np.subtract(scene.goal.position, scene.start.position)))
+    tolerance = scene.goal.tolerance or 0.05
+    if gap <= tolerance and scene.goal.attitude == scene.start.attitude:
+        raise InputError("goal.position", list(scene.goal.position), f"the goal is {gap:.3g} m from the start, "
+                                                                      f"within its tolerance {tolerance:g} m: nothing to plan")
+
+
 def run(args) -> int:
-    out = Path(args.out) if args.out else Path("runs") / f"plan_{Path(args.scene).stem}_{args.planner}"
+    out = Path(args.out) if args.out else Path("runs") / f"plan_{Path(args.scene).stem}_{Path(args.planner).stem}"
     t0 = time.perf_counter()
-    s = run_plan(args.scene, args.planner, args.time, out, args.seed, args.smoother)
-    print(f"{s['scene']}: {s['planner']} {s['status']} in {s['planning_time']:.2f} s, tree {s['tree_size']}, "
+    s = run_plan(args.scene, args.planner, args.time, out, args.seed, args.smoother, args.accept_approximate)
+    short_of_goal = f" (ends {s['goal_distance_m']:.3f} m from the goal)" if "goal_distance_m" in s else ""
+    print(f"{s['scene']}: {s['planner']} {s['status']}{short_of_goal} in {s['planning_time']:.2f} s, tree {s['tree_size']}, "
           f"cost {s['path_cost']:.4g}; smoothing length gain {100 * s['smoothing_length_gain']:.1f} %; "
           f"re-timed settling time {s['settling_time']:.2f} s, min clearance {s['min_clearance']:.3f} m, "
           f"LQR cost {s['lqr_cost']:.4g}, effort {s['control_effort']:.4g}  ->  {out}/ "

@@ -8,9 +8,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..trajectory import Trajectory
+from ..output_dir import check_output_dir
+from ..trajectory import UNTIMED, Trajectory
+from . import argtypes
 
 log = logging.getLogger(__name__)
+MAX_STEPS = 1_000_000   # controller steps of one flight (a day at dt = 0.1 s): bounds the time and the logs' memory
 
 
 def add_arguments(parser) -> None:
@@ -20,15 +23,22 @@ def add_arguments(parser) -> None:
                         help="scene name or YAML path for the keep-outs (default: the trajectory's scene; 'none' for no keep-outs)")
     parser.add_argument("--out", type=Path, default=Path("track_out"), help="output directory (default ./track_out)")
     parser.add_argument("--robot", default=None, help="robot name or YAML/URDF (default: the trajectory's, else astrobee_arm)")
-    parser.add_argument("--dt", type=float, default=0.1, help="controller step [s] (default 0.1)")
-    parser.add_argument("--horizon", type=int, default=None, help="MPC horizon in steps (controller default: 10)")
-    parser.add_argument("--settle", type=float, default=2.0, help="seconds flown after the reference ends (default 2)")
-    parser.add_argument("--substeps", type=int, default=10, help="plant RK4 steps per controller step (default 10)")
+    parser.add_argument("--dt", type=argtypes.positive, default=0.1, help="controller step [s] (default 0.1)")
+    parser.add_argument("--horizon", type=argtypes.positive_int, default=None,
+                        help="MPC horizon in steps (controller default: 10)")
+    parser.add_argument("--settle", type=argtypes.nonnegative, default=2.0,
+                        help="seconds flown after the reference ends (default 2)")
+    parser.add_argument("--substeps", type=argtypes.positive_int, default=10,
+                        help="plant RK4 steps per controller step (default 10)")
     parser.add_argument("--no-saturation", action="store_true", help="do not clip inputs to the actuator limits")
     parser.add_argument("--joints", default=None, help="arm joint targets for a base-only reference, e.g. 0.785,0")
-    parser.add_argument("--payload", type=float, default=0.0, help="payload held at the end-effector [kg]")
-    parser.add_argument("--noise", type=float, default=0.0, help="std of Gaussian state noise seen by the controller")
+    parser.add_argument("--payload", type=argtypes.nonnegative, default=0.0,
+                        help="payload held at the end-effector [kg]")
+    parser.add_argument("--noise", type=argtypes.nonnegative, default=0.0,
+                        help="std of Gaussian state noise seen by the controller (>= 0)")
     parser.add_argument("--disturbance", default=None, help="constant body force on the base [N], e.g. 0.05,0,0")
+    parser.add_argument("--accept-approximate", action="store_true",
+                        help="fly a trajectory that was planned only approximately (it ends short of its goal)")
 
 
 def _floats(text: str | None, field: str, n: int | None = None) -> np.ndarray | None:
@@ -40,7 +50,31 @@ def _floats(text: str | None, field: str, n: int | None = None) -> np.ndarray | 
         raise InputError(field, text, "expected comma-separated numbers") from None
     if n is not None and values.size != n:
         raise InputError(field, text, f"expected {n} numbers")
+    if not np.all(np.isfinite(values)):
+        raise InputError(field, text, "numbers must be finite")
     return values
+
+
+def check_reference(reference: Trajectory, path, accept_approximate: bool) -> None:
+    """A reference must be timed, and exact unless asked for explicitly (see ``plan --accept-approximate``)."""
+    if reference.meta.get("timing") == UNTIMED:
+        raise InputError("--trajectory", str(path), f"is an untimed {reference.kind} path (t = waypoint index); "
+                                                   "fly the re-timed one (retimed.npz)")
+    if reference.meta.get("approximate") and not accept_approximate:
+        left = reference.meta.get("goal_distance_m")
+        raise InputError("--trajectory", str(path), "was planned only approximately"
+                         + (f" (ends {left:.3f} m from its goal)" if isinstance(left, (int, float)) else "")
+                         + "; --accept-approximate flies it anyway")
+
+
+def check_steps(duration: float, dt: float) -> int:
+    """Controller steps of a flight of ``duration`` s at ``dt``, at most MAX_STEPS."""
+    steps = int(np.ceil(duration / dt))
+    if steps > MAX_STEPS:
+        raise InputError("--trajectory", f"{duration:.6g} s at --dt {dt:g}",
+                         f"{steps} controller steps, more than the {MAX_STEPS} allowed in one flight "
+                         "(a longer step or a shorter reference)")
+    return steps
 
 
 def run(args) -> int:
@@ -49,9 +83,12 @@ def run(args) -> int:
     from ..control.simulator import simulate
     from ..model import RobotModel
     from ..scene.scene import Scene
-    from ..viz.control_plots import plot_tracking
 
+    check_output_dir(args.out)
     reference = Trajectory.load(args.trajectory)
+    check_reference(reference, args.trajectory, args.accept_approximate)
+    duration = reference.duration + args.settle
+    steps = check_steps(duration, args.dt)
     robot = RobotModel.load(args.robot or reference.meta.get("robot", "astrobee_arm"))
     if args.payload:
         robot.set_payload(args.payload)
@@ -67,15 +104,11 @@ def run(args) -> int:
         settings["horizon"] = args.horizon
     if args.controller == "lqr":
         settings.pop("horizon", None)
-    controller = make_controller(args.controller, robot, **settings)
     disturbance = None
     if args.disturbance is not None:
         disturbance = np.zeros(robot.nu)
         disturbance[:3] = _floats(args.disturbance, "--disturbance", 3)
-    if args.settle < 0:
-        raise InputError("--settle", args.settle, "must be >= 0 s")
-    duration = reference.duration + args.settle
-    steps = int(np.ceil(duration / args.dt))
+    controller = make_controller(args.controller, robot, **settings)
     print(f"flying {args.trajectory} ({reference.duration:.1f} s, {len(reference)} samples) with {args.controller} "
           f"on {robot.name}" + (f" in scene {scene_name}" if scene is not None else "") + f": {steps} steps")
 
@@ -90,6 +123,8 @@ def run(args) -> int:
     sim.meta.update(controller=args.controller, trajectory=str(args.trajectory), robot=robot.name,
                     scene=str(scene_name) if scene is not None else "none", seed=args.seed)
     paths = sim.save(args.out, stem="flown")
+    from ..viz.control_plots import plot_tracking
+
     margin = sim.keepout_margin if np.all(np.isfinite(sim.keepout_margin)) else None
     paths["plot"] = plot_tracking(sim.to_trajectory(), reference, args.out / "tracking.png", robot.layout,
                                   title=f"{args.controller}: reference (dashed) vs flown (solid)", keepout_margin=margin)
