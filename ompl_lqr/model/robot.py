@@ -7,7 +7,7 @@ The state layout is in :mod:`ompl_lqr.model.layout`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import logging
 from math import cos, sin
 from pathlib import Path
 
@@ -17,38 +17,14 @@ import pinocchio as pin
 from .. import resources
 from ..validation import as_array
 from ..errors import InputError, ModelError
-from ..yamlfile import read_mapping
 from . import rotations as rot
+from .description import RobotDescription, check_collision_radius
+from .inertia_checks import check_bodies, check_urdf_links
 from .layout import StateLayout
 from .limits import ActuatorLimits
 
-
-@dataclass(frozen=True)
-class RobotDescription:
-    """What a URDF cannot say: the end-effector frame, limits and the planners' collision radius."""
-
-    name: str
-    urdf: Path
-    end_effector: str
-    collision_radius: float
-    limits: dict
-
-    @classmethod
-    def from_yaml(cls, path: str | Path) -> "RobotDescription":
-        path = Path(path)
-        try:
-            doc = read_mapping(path, "robot description", "robot description")
-        except InputError as exc:
-            raise ModelError(str(exc)) from None
-        if "urdf" not in doc:
-            raise ModelError(f"{path}: field 'urdf' is missing")
-        return cls(
-            name=str(doc.get("name", path.stem)),
-            urdf=(path.parent / doc["urdf"]).resolve(),
-            end_effector=str(doc.get("end_effector", "end_effector")),
-            collision_radius=float(doc.get("collision_radius", 0.25)),
-            limits=dict(doc.get("limits") or {}),
-        )
+log = logging.getLogger(__name__)
+__all__ = ["RobotDescription", "RobotModel"]
 
 
 class RobotModel:
@@ -61,6 +37,7 @@ class RobotModel:
                  limits: ActuatorLimits | None = None, collision_radius: float = 0.25,
                  urdf: Path | None = None):
         _check_structure(model, name)
+        check_bodies(model, urdf.name if urdf is not None else name)
         if not model.existFrame(end_effector):
             raise ModelError(f"{name}: end-effector frame {end_effector!r} is not in the URDF")
         model.gravity = pin.Motion.Zero()  # free flight in orbit: no gravity in the body frame
@@ -71,7 +48,7 @@ class RobotModel:
         self.layout = StateLayout(model.nv - 6)
         self.end_effector = end_effector
         self.ee_frame_id = model.getFrameId(end_effector)
-        self.collision_radius = float(collision_radius)
+        self.collision_radius = check_collision_radius(collision_radius, name)
         self.limits = limits if limits is not None else ActuatorLimits.unlimited(self.nu)
         if self.limits.size != self.nu:
             raise ModelError(f"{name}: limits have {self.limits.size} entries, the model has {self.nu} inputs")
@@ -89,6 +66,7 @@ class RobotModel:
         path = Path(path)
         if not path.is_file():
             raise ModelError(f"URDF file not found: {path}")
+        check_urdf_links(path)
         try:
             model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
         except (RuntimeError, ValueError) as exc:
@@ -102,6 +80,8 @@ class RobotModel:
         path = Path(robot)
         if path.suffix not in (".yaml", ".yml"):
             if path.suffix == ".urdf":
+                log.warning("%s: a URDF without a robot description has unlimited actuators "
+                            "(data/robots/*.yaml gives limits)", path.name)
                 return cls.from_urdf(path)
             path = resources.robot_file(str(robot))
             if not path.is_file():
@@ -109,7 +89,7 @@ class RobotModel:
         desc = RobotDescription.from_yaml(path)
         robot_model = cls.from_urdf(desc.urdf, name=desc.name, end_effector=desc.end_effector,
                                     collision_radius=desc.collision_radius)
-        robot_model.limits = _limits_from_description(desc, robot_model.layout)
+        robot_model.limits = desc.actuator_limits(robot_model.layout)
         return robot_model
 
     # ------------------------------------------------------------------ sizes and names
@@ -313,28 +293,6 @@ def _check_structure(model: pin.Model, name: str) -> None:
         if model.joints[j].nq != 1 or model.joints[j].nv != 1:
             raise ModelError(f"{name}: joint {model.names[j]!r} is not a 1-DOF joint "
                              f"({model.joints[j].shortname()}); only revolute/prismatic arms are supported")
-
-
-def _limits_from_description(desc: RobotDescription, layout: StateLayout) -> ActuatorLimits:
-    if not desc.limits:
-        return ActuatorLimits.unlimited(layout.nu)
-    groups = {"force": 3, "torque": 3, "joint_torque": layout.n_joints}
-    mags = []
-    for key, n in groups.items():
-        value = desc.limits.get(key)
-        if value is None:
-            mags.append(np.full(n, np.inf))
-            continue
-        arr = np.atleast_1d(np.asarray(value, dtype=float))
-        if arr.size == 1:
-            arr = np.full(n, arr.item())
-        if arr.size != n:
-            raise ModelError(f"{desc.name}: limits.{key} needs {n} values, got {arr.size}")
-        mags.append(arr)
-    m = np.concatenate(mags)
-    if np.any(m <= 0):
-        raise ModelError(f"{desc.name}: limits must be positive, got {m.tolist()}")
-    return ActuatorLimits(-m, m)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
