@@ -37,8 +37,13 @@ def test_bad_files_give_clear_errors(tmp_path, body, field):
     assert field in err.value.field
 
 
-def test_bad_params_name_the_setter(tmp_path):
+def test_undeclared_params_are_refused_when_the_file_is_read(tmp_path):
+    """OMPL declares no 'wheels' for RRT*: refused when the file is read, not when planning starts
+    (it used to surface only at make_planner, as a missing setWheels())."""
     (tmp_path / "bad.yaml").write_text("name: bad\nplanner: og.RRTstar\nparams: {wheels: 3}\n")
+    with pytest.raises(InputError, match="declares no such parameter") as err:
+        registry.load_config("bad", tmp_path)
+    assert err.value.field == "bad.yaml: params.wheels"
     pr = problem()
-    with pytest.raises(InputError, match="setWheels"):
-        registry.make_planner("bad", pr.si, pr.space, directory=tmp_path)
+    with pytest.raises(InputError, match="params.wheels"):
+        registry.make_planner("rrtstar", pr.si, pr.space, wheels=3)

@@ -1,11 +1,12 @@
 """Named planner configurations: one YAML file per name in ``planners/`` (see planners/README.md).
 
 A file holds ``name`` (= the file stem), ``planner`` (``LQRRRTstar`` or ``og.<OMPL class>``),
-``objective`` (``lqr`` | ``path_length``), ``description``, ``params`` (for OMPL classes each key
-``some_name`` calls ``setSomeName(value)``; for ours the planner rows of
-:data:`~.parameters.PARAMETERS`) and, for ours, an optional ``space`` section (the space rows: dt,
-steer_steps, Q, R, ...) the configuration plans with. Both are checked against the table when the
-file is read; overrides given to :func:`make_planner` go to the planner or the space by the table.
+``objective`` (``lqr`` | ``path_length``), ``description``, ``params`` (for OMPL classes the
+parameters OMPL declares for the class, by their declared names, checked against the declared
+ranges by :mod:`.ompl_params`; for ours the planner rows of :data:`~.parameters.PARAMETERS`) and,
+for ours, an optional ``space`` section (the space rows: dt, steer_steps, Q, R, ...) the
+configuration plans with. Everything is checked when the file is read; overrides given to
+:func:`make_planner` go to the planner or the space by the table, and are checked the same way.
 
 ``make_planner(name, si, space)`` builds the planner, ``make_objective(name, si, space)`` its
 objective, ``list_planners()`` the known names; the CLI, the benchmark and Python use the same files.
@@ -19,7 +20,7 @@ from pathlib import Path
 from .. import resources
 from ..errors import InputError
 from ..yamlfile import read_mapping
-from . import parameters
+from . import ompl_params, parameters
 from .planner import LQRRRTstar
 
 OBJECTIVES = ("lqr", "path_length")
@@ -75,7 +76,7 @@ def parse_config(path: Path) -> PlannerConfig:
     if planner.startswith("og."):
         from ompl import geometric as og
 
-        if not hasattr(og, planner[3:]):
+        if not isinstance(getattr(og, planner[3:], None), type):
             raise InputError(f"{path.name}: planner", planner, "no such class in ompl.geometric")
     objective = doc.get("objective", "lqr")
     if objective not in OBJECTIVES:
@@ -90,6 +91,8 @@ def parse_config(path: Path) -> PlannerConfig:
     if planner == OURS:
         _check_section(path.name, "params", "planner", params, "an LQR-RRT* parameter")
         _check_section(path.name, "space", "space", space, "an LQRSpace setting")
+    else:
+        ompl_params.check(planner[3:], params, f"{path.name}: params")
     return PlannerConfig(name, planner, objective, str(doc.get("description", "")), dict(params), dict(space), Path(path))
 
 
@@ -98,10 +101,6 @@ def _check_section(file: str, key: str, section: str, values: dict, owner: str) 
         parameters.check(section, values, owner)
     except InputError as exc:
         raise type(exc)(f"{file}: {key}.{exc.field}", exc.value, exc.reason) from None
-
-
-def _camel(key: str) -> str:
-    return "set" + "".join(part.capitalize() for part in key.split("_"))
 
 
 def make_planner(name, si, space, checker=None, directory=None, **overrides):
@@ -121,19 +120,16 @@ def make_planner(name, si, space, checker=None, directory=None, **overrides):
             return LQRRRTstar(si, plan_space, checker, name=cfg.name, **{**cfg.params, **extra_params})
         except InputError as exc:
             raise type(exc)(f"{cfg.name}: {exc.field}", exc.value, exc.reason) from None
-    params = {**cfg.params, **overrides}
+    settings = ompl_params.check(cfg.planner[3:], {**cfg.params, **overrides}, f"{cfg.name}: params")
     from ompl import geometric as og
 
     planner = getattr(og, cfg.planner[3:])(si)
     planner.setName(cfg.name)
-    for key, value in params.items():
-        setter = getattr(planner, _camel(key), None)
-        if setter is None:
-            raise InputError(f"{cfg.name}: params.{key}", value, f"{cfg.planner} has no {_camel(key)}()")
+    for key, (setter, value) in settings.items():
         try:
-            setter(value)
-        except TypeError as exc:
-            raise InputError(f"{cfg.name}: params.{key}", value, f"rejected by {_camel(key)}() ({exc})") from None
+            getattr(planner, setter)(value)
+        except (TypeError, AttributeError) as exc:
+            raise InputError(f"{cfg.name}: params.{key}", value, f"rejected by {setter}() ({exc})") from None
     return planner
 
 
