@@ -44,6 +44,7 @@ from ..scene import Bounds, EllipsoidSet, KeepOuts, MeshKeepOuts, MeshObstacle, 
 from ..scene import pyramid_layout
 from ..scene.schema import Factor, FileHeader, Finite, NonNegative, Positive, PositiveVec3, Spec, Vec3
 from ..yamlfile import read_mapping, validation_error
+from .preflight import check_scenario
 
 DEFAULT_SCENARIO = "pyramid_assembly"
 COMFORT = 0.1          # base clearances above this [m] rank equal when choosing an approach yaw
@@ -168,10 +169,14 @@ class Scenario(FileHeader):
     # ------------------------------------------------------------------ loading
     @classmethod
     def from_dict(cls, doc: dict, source: str = "<dict>") -> "Scenario":
+        """Validate a parsed document, the legs' planner and controller settings included
+        (:mod:`.preflight`), so that nothing a leg needs fails after the mission has started."""
         try:
-            return cls.model_validate(doc)
+            scenario = cls.model_validate(doc)
         except ValidationError as exc:
             raise validation_error(exc, source) from None
+        check_scenario(scenario, source)
+        return scenario
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "Scenario":
