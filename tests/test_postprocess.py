@@ -13,7 +13,8 @@ from ompl_lqr.planning.postprocess import PostprocessOptions, postprocess
 from ompl_lqr.planning.problem import PlanningProblem
 from ompl_lqr.planning.space import LQRSpace
 from ompl_lqr.planning.validity import PositionChecker
-from ompl_lqr.scene import EllipsoidSet
+from ompl_lqr.scene import EllipsoidSet, Motion
+from ompl_lqr.trajectory import Trajectory
 
 Q, R = np.diag([1.0, 2.0, 3.0, 0.5, 0.5, 0.5]), np.diag([0.5, 1.0, 2.0])
 START, GOAL = np.zeros(6), np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -111,6 +112,92 @@ def test_a_path_through_a_keepout_is_flagged():
     flown = clearance(out.retiming.trajectory.x[:, :3], center)
     assert flown < 0 and s["min_clearance"] == pytest.approx(flown, abs=2e-3)
     assert s["retiming_attempts"] == PostprocessOptions().retiming.retries + 1   # it retried, then gave up
+    # a flight through a keep-out is a failure, not a number: status, no cost, fallbacks tried
+    assert s["flown_status"] == "collision" and s["lqr_cost"] == math.inf and s["control_effort"] == math.inf
+    assert s["routes_tried"] == ["shortcut", "path"] and s["route"] == "shortcut" and not out.collision_free
+
+
+# ---------------------------------------------------------------------------- moving keep-outs
+def moving_world(*balls) -> PlanningProblem:
+    """The 3-D double integrator among moving balls (radius RADIUS; (center, motion) each)."""
+    keep = EllipsoidSet.from_semi_axes([c for c, _ in balls], [RADIUS] * 3, names=[f"ball_{i}" for i in range(len(balls))],
+                                       motions=[m for _, m in balls])
+    space = LQRSpace(double_integrator(3), planned="all", bounds=([-1] * 6, [2, 2, 2, 1, 1, 1]), Q=Q, R=R, dt=0.1)
+    return PlanningProblem(space, PositionChecker(keep, workspace=([-1] * 3, [2] * 3)), START, GOAL)
+
+
+# a ball crossing x = 0.5 along +y at 0.1 m/s: on the line y = 0 for t in [0.2, 4.2] s (the straight
+# re-timed flight is there at t ~ 1.2 s), 2 cm off it at t = 0 where a time-free planner sees it
+CROSSING = (np.array([0.5, -0.22, 0.0]), Motion.constant_velocity([0.0, 0.1, 0.0]))
+
+
+def ball_center(ball, t):
+    """Plain reference for the test balls' schedules: a constant velocity (extrapolated) or one
+    piecewise-linear leg that stands still outside its waypoints."""
+    center, motion = ball
+    if motion.extrapolate:
+        v = (motion.offsets[1] - motion.offsets[0]) / (motion.times[1] - motion.times[0])
+        return center + (t - motion.times[0]) * v
+    return center + np.array([np.interp(t, motion.times, motion.offsets[:, i]) for i in range(3)])
+
+
+def dense_flown_clearance(flown, ball, sub=20):
+    """The flight's positions interpolated ``sub`` times per step, each against the ball at that instant."""
+    worst = np.inf
+    for k in range(len(flown) - 1):
+        for s in np.linspace(0, 1, sub + 1):
+            p = flown.x[k, :3] + s * (flown.x[k + 1, :3] - flown.x[k, :3])
+            t = flown.t[k] + s * (flown.t[k + 1] - flown.t[k])
+            worst = min(worst, float(np.linalg.norm(p - ball_center(ball, t))) - RADIUS)
+    return worst
+
+
+def test_a_time_free_path_flown_into_a_crossing_keep_out_is_a_collision():
+    """The straight line is free where the ball is at t = 0; flown at its re-timed times it meets
+    the ball. Re-timing does not retry (slowing down would dodge it by luck), the un-smoothed
+    fallback meets it too: the flight is reported as a collision (at the times it is flown)."""
+    pr = moving_world(CROSSING)
+    out = postprocess(pr, np.array([START, GOAL]), rng=np.random.default_rng(0))
+    s = out.summary()
+    assert s["planned_min_clearance"] > 0                       # the keep-out where it starts
+    assert s["flown_status"] == "collision" and s["lqr_cost"] == math.inf and s["retiming_attempts"] == 1
+    assert s["routes_tried"] == ["shortcut", "path"]
+    assert s["min_clearance"] == pytest.approx(dense_flown_clearance(out.retiming.trajectory, CROSSING), abs=5e-3)
+    assert s["min_clearance"] < -0.05
+
+
+def test_a_time_aware_plan_is_flown_at_its_times_and_faster_than_following_it():
+    """A plan that waits at the start until the ball has passed, then creeps on: free at its times.
+    The time-free shortcut + re-timing throws its timing away and collides; the rule then flies the
+    plan's timed shortcut, which keeps clear at the flown times and costs less than following the
+    plan itself."""
+    pr = moving_world(CROSSING)
+    h = 0.1
+    wait = np.tile(START, (120, 1))                                   # 12 s at the start
+    creep = np.zeros((101, 6))
+    creep[:, 0], creep[:-1, 3] = np.linspace(0.0, 1.0, 101), 0.1     # 0.1 m/s for 10 s
+    X = np.vstack([wait, creep[1:]])
+    plan = Trajectory(h * np.arange(len(X)), X, np.zeros((len(X), 3)), {"kind": "planned"})
+    assert dense_flown_clearance(plan, CROSSING) > 0
+    out = postprocess(pr, X, rng=np.random.default_rng(0), trajectory=plan)
+    s = out.summary()
+    assert s["routes_tried"][:2] == ["shortcut", "timed"] and s["route"] == "timed"
+    assert s["flown_status"] == "reached" and out.collision_free and s["holds_at_goal"]
+    assert dense_flown_clearance(out.retiming.trajectory, CROSSING) > 0
+    followed = postprocess(pr, X, rng=np.random.default_rng(0), trajectory=plan,
+                           options=PostprocessOptions(reference="trajectory")).summary()
+    assert followed["flown_status"] == "reached" and s["lqr_cost"] < followed["lqr_cost"]
+    assert out.retiming.trajectory.duration < followed["retimed_duration"]
+
+
+def test_a_flight_that_cannot_hold_at_the_goal_is_a_collision():
+    """A ball that passes through the goal 17 s after the flight has arrived: the flight itself is
+    clear, but the robot holding at the goal would be hit."""
+    through_goal = (np.array([1.0, -1.5, 0.0]), Motion(np.array([0.0, 40.0]), np.array([[0, 0, 0], [0, 3.0, 0]])))
+    pr = moving_world(through_goal)
+    s = postprocess(pr, np.array([START, GOAL]), rng=np.random.default_rng(0)).summary()
+    assert s["min_clearance"] > 0 and not s["holds_at_goal"]
+    assert s["flown_status"] == "collision" and s["lqr_cost"] == math.inf
 
 
 @pytest.mark.parametrize("states, options, field", [
@@ -124,3 +211,29 @@ def test_bad_input_is_a_typed_error_naming_the_field(states, options, field):
     with pytest.raises(InputError) as err:
         postprocess(world([0.5, 0.35, 0.0]), states, rng=np.random.default_rng(0), options=options)
     assert err.value.field == field and str(err.value).startswith(field)
+
+
+# ---------------------------------------------------------------------------- the shipped moving scenes
+def test_time_free_plans_collide_on_the_moving_scenes_and_time_aware_ones_do_not(astrobee):
+    """crossing and drifting_part: a plan that is free where the keep-outs are at t = 0 (the straight
+    route; a detour beside the pyramid) collides when flown at its re-timed times (on the way, or
+    while holding at the goal). LQR-RRT* plans at the times the robot is there: its solution is free
+    at its times (dense check) and post-processing finds a flight that is free at its own."""
+    from ompl_lqr.scene import Scene
+    from ompl_lqr.scene.clearance import polyline_clearance
+
+    for name, via in (("crossing", []), ("drifting_part", [[1.2, -0.75, 0.1], [2.8, -0.75, 0.1]])):
+        scene = Scene.load(name)
+        pr = PlanningProblem.from_scene(scene, astrobee)
+        path = np.array([pr.start] + [np.r_[p, np.zeros(9)] for p in via] + [pr.goal])
+        assert pr.checker.trajectories_free(path[None])[0]            # free at t = 0
+        s = postprocess(pr, path, rng=np.random.default_rng(0)).summary()
+        assert s["flown_status"] == "collision" and s["lqr_cost"] == math.inf, name
+    r = pr.solve("lqr_rrtstar", time=30.0, seed=0, stop_on_first=True)            # drifting_part
+    assert r.exact
+    traj = r.trajectory
+    assert polyline_clearance(traj.x[:, :3], pr.checker.keepouts, traj.t, resolution=0.01).minimum > 0
+    out = postprocess(pr, r.states, rng=np.random.default_rng(0), trajectory=traj)
+    flown = out.retiming.trajectory
+    assert out.summary()["flown_status"] == "reached" and out.summary()["holds_at_goal"]
+    assert polyline_clearance(flown.x[:, :3], pr.checker.keepouts, flown.t, resolution=0.01).minimum > 0

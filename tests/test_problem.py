@@ -162,3 +162,61 @@ def test_planning_all_16_states_solves_printer_to_site(astrobee):
     assert r.states.shape[1] == 16
     assert np.linalg.norm(r.states[-1][:3] - problem.goal[:3]) <= problem.goal_region.getThreshold()
     assert problem.checker.trajectories_free(r.states[None])[0]
+
+
+def test_from_scene_takes_a_moving_start_at_a_start_time(astrobee):
+    """A start in flight, given as a base state, a full robot state or a Pose, at a start time; bad
+    starts are typed errors naming the field."""
+    from ompl_lqr.scene import Scene
+    from ompl_lqr.scene.scene import Pose
+
+    scene = Scene.load("printer_to_site")
+    lay = astrobee.layout
+    base = scene.start.base_state()
+    base[6:9] = [0.12, 0.0, 0.05]                       # heading for the pyramid
+    base[11] = 0.05                                     # turning
+    pr = PlanningProblem.from_scene(scene, astrobee, start=base, start_time=4.0)
+    np.testing.assert_array_equal(pr.start, base)
+    assert pr.start_time == 4.0 and pr.checker.start_time == 4.0
+    full = pr.full_start
+    np.testing.assert_array_equal(full[lay.base_states], base)
+    np.testing.assert_array_equal(full[lay.joints], scene.start.state(lay)[lay.joints])
+    full[lay.joint_rates] = 0.02                        # the arm moving: kept as the start, held in the plan
+    pr_full = PlanningProblem.from_scene(scene, astrobee, start=full)
+    np.testing.assert_array_equal(pr_full.full_start, full)
+    assert np.all(pr_full.space.x_fixed[lay.joint_rates] == 0.0)
+    pose = Pose(position=(0.75, 0.0, 0.0), velocity=(0.1, 0.0, 0.0))
+    np.testing.assert_array_equal(PlanningProblem.from_scene(scene, astrobee, start=pose).start[6:9], [0.1, 0, 0])
+    for bad, field in ((np.zeros(5), "start"), (np.r_[base[:6], 0.5, 0, 0, 0, 0, 0], "start"),
+                       (np.r_[0.4, 0, 0, base[3:]], "start")):          # wrong size, too fast, at the printer
+        with pytest.raises(InputError) as err:
+            PlanningProblem.from_scene(scene, astrobee, start=bad)
+        assert err.value.field == field
+
+
+def test_planning_from_a_moving_start_toward_a_keep_out(astrobee):
+    """Heading for the pyramid at 0.12 m/s from t0 = 2 s: an exact solution whose first edge leaves
+    the moving state (and keeps moving along it), free under a dense (5 mm) check, whose nonlinear
+    flight was verified; the re-timed flight starts at that state and at t0 and stays clear."""
+    from ompl_lqr.planning.postprocess import postprocess
+    from ompl_lqr.scene import Scene
+    from ompl_lqr.scene.clearance import polyline_clearance
+
+    scene = Scene.load("printer_to_site")
+    base = scene.start.base_state()
+    base[6] = 0.12
+    pr = PlanningProblem.from_scene(scene, astrobee, start=base, start_time=2.0)
+    r = pr.solve("lqr_rrtstar", time=20.0, seed=0, stop_on_first=True)
+    assert r.exact and r.progress["nonlinear_check"]["collision_free"]
+    traj = r.trajectory
+    np.testing.assert_array_equal(r.states[0], base)
+    np.testing.assert_array_equal(pr.space.project(traj.x[0]), base)
+    assert traj.t[0] == 2.0
+    dt = traj.meta["dt"]
+    assert traj.x[1, 0] - traj.x[0, 0] == pytest.approx(0.12 * dt, abs=0.01 * dt)   # still moving at first
+    assert polyline_clearance(traj.x[:, :3], scene.keepouts, resolution=0.005).minimum > 0
+    out = postprocess(pr, r.states, rng=np.random.default_rng(0), trajectory=traj)
+    flown = out.retiming.trajectory
+    np.testing.assert_array_equal(flown.x[0], pr.full_start)
+    assert flown.t[0] == 2.0 and out.summary()["flown_status"] == "reached"
+    assert polyline_clearance(flown.x[:, :3], scene.keepouts, resolution=0.005).minimum > 0

@@ -153,3 +153,29 @@ def test_track_reference_follows_a_timed_trajectory():
     n = len(xs)
     np.testing.assert_allclose(res.trajectory.x[:n], xs, atol=1e-9)   # feed-forward + zero error: exact
     np.testing.assert_allclose(res.trajectory.x[-1], [xs[-1, 0], 0.0], atol=1e-3)
+
+
+def test_retiming_keeps_the_start_time_and_does_not_retry_a_moving_keep_out():
+    """The re-timed trajectory runs on the plan's clock (start_time); a keep-out that crosses the
+    flight is reported (a negative clearance at the flown times) without retries, which would only
+    slow the flight down; a static keep-out met still triggers the retries."""
+    from ompl_lqr.scene.ellipsoid import Motion
+    di = double_integrator(3)
+    tracker = SetpointTracker(di, h=0.05, Q=np.diag([10.0] * 3 + [1.0] * 3), R=np.eye(3))
+    path = np.zeros((2, 6))
+    path[1, 0] = 2.0
+    opts = RetimingOptions(channels=(0, 1, 2), retries=3)
+    late = retime_path(tracker, path, opts, start_time=5.0)
+    ref = retime_path(tracker, path, opts)
+    assert late.trajectory.t[0] == 5.0 and late.waypoint_times[0] == 5.0
+    np.testing.assert_allclose(late.trajectory.t - 5.0, ref.trajectory.t, atol=1e-12)
+    np.testing.assert_array_equal(late.trajectory.x, ref.trajectory.x)
+    # a ball that sits on the line when the flight passes x = 1, and nowhere near it at t = 0
+    mid = ref.trajectory.t[np.argmax(ref.trajectory.x[:, 0] >= 1.0)]
+    crossing = EllipsoidSet.from_semi_axes([[1.0, -0.5 * mid, 0.0]], [0.2, 0.2, 0.2],
+                                           motions=(Motion.constant_velocity([0.0, 0.5, 0.0]),))
+    hit = retime_path(tracker, path, opts, keepouts=crossing)
+    assert hit.min_clearance < 0 and hit.attempts == 1
+    assert hit.min_clearance == pytest.approx(polyline_clearance(hit.trajectory.x[:, :3], crossing, hit.trajectory.t).minimum)
+    still = EllipsoidSet.from_semi_axes([[1.0, 0.0, 0.0]], [0.2, 0.2, 0.2])
+    assert retime_path(tracker, path, opts, keepouts=still).attempts == 4

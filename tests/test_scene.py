@@ -97,15 +97,40 @@ def test_valid_scene_and_defaults():
 
 @pytest.mark.parametrize("name", shipped_scenes())
 def test_shipped_scene_loads_with_free_endpoints(name):
+    """Start and goal clear (where moving keep-outs are at t = 0; the goal also for good once every
+    schedule has ended) and inside the bounds."""
+    from ompl_lqr.scene.clearance import hold_values, is_moving, split_moving
+
     scene = Scene.load(name)
     ends = np.array([scene.start.position, scene.goal.position])
+    t = 0.0 if is_moving(scene.keepouts) else None
     assert scene.name == name
-    assert np.all(scene.keepouts.is_free(ends)) and np.all(scene.keepouts.clearance(ends) > 0)
+    assert np.all(scene.keepouts.is_free(ends, t)) and np.all(scene.keepouts.clearance(ends, t) > 0)
     assert scene.bounds.position.contains(ends[0]) and scene.bounds.position.contains(ends[1])
+    if t is not None:
+        moving = split_moving(scene.keepouts)[1]
+        assert hold_values(moving, ends[1:], moving.end_time())[0] >= 0
+
+
+def test_crossing_and_drifting_part_move_across_the_route_later():
+    """crossing: its keep-out is 1 m off the straight route at t = 0 and on it at t ~ 5.5-14.5 s;
+    drifting_part: the loose part covers the goal for t ~ 22.6-37.4 s only (sampled every 0.1 s)."""
+    t = np.arange(0.0, 80.0, 0.1)
+    cross = Scene.load("crossing").keepouts
+    mid = np.array([1.5, 0.0, 0.0])
+    on_route = t[~cross.is_free(np.repeat(mid[None], t.size, 0), t)]
+    assert cross.is_free(np.linspace([0, 0, 0], [3, 0, 0], 61), 0.0).all()
+    assert on_route.min() == pytest.approx(5.5, abs=0.11) and on_route.max() == pytest.approx(14.5, abs=0.11)
+    drift = Scene.load("drifting_part")
+    goal = np.array(drift.goal.position)
+    hit = t[~drift.keepouts.is_free(np.repeat(goal[None], t.size, 0), t)]
+    assert hit.min() == pytest.approx(22.6, abs=0.11) and hit.max() == pytest.approx(37.4, abs=0.11)
+    np.testing.assert_allclose(drift.keepouts.physical.centers[:10], Scene.load("printer_to_site").keepouts.physical.centers)
 
 
 def test_the_expected_scenes_ship():
-    assert {"printer_to_site", "site_to_printer", "narrow_passage", "cluttered"} <= set(shipped_scenes())
+    assert {"printer_to_site", "site_to_printer", "narrow_passage", "cluttered", "crossing",
+            "drifting_part"} <= set(shipped_scenes())
     assert len(Scene.load("cluttered").keepouts.ellipsoids) == 30
     with pytest.raises(SceneError, match="no shipped scene"):
         Scene.load("moon_base")

@@ -54,6 +54,24 @@ def test_reparent_moves_the_subtree_and_keeps_its_edge_costs(rng):
     np.testing.assert_array_equal(t.edge_target[j], X[j])
 
 
+def test_arrival_steps_follow_the_edges_and_move_with_a_rewire(rng):
+    """Each node arrives len(edge controls) steps after its parent; a rewire shifts the moved
+    subtree's arrival by the change of the moved node's own arrival (plain recursion as reference)."""
+    t = Tree(2, 1, capacity=4, dt=0.2, t0=3.0)
+    t.add(np.zeros(2), -1, 0.0, _local(), (np.zeros((1, 2)), np.zeros((0, 1))))
+    for i in range(1, 40):
+        p, k = int(rng.integers(i)), int(rng.integers(1, 6))
+        t.add(rng.normal(size=2), p, t.cost[p] + 1.0, _local(), (np.zeros((k + 1, 2)), np.zeros((k, 1))))
+    def arrival(i):
+        return 0 if i == 0 else arrival(int(t.parent[i])) + len(t.edges[i][1])
+    assert [t.step[i] for i in range(40)] == [arrival(i) for i in range(40)]
+    assert t.time(0) == 3.0 and t.time(5) == 3.0 + 0.2 * t.step[5]
+    j = max(range(1, 40), key=lambda i: len(t.children[i]))     # a node with a subtree
+    t.reparent(j, 0, (np.zeros((8, 2)), np.zeros((7, 1))), 0.5)
+    assert [t.step[i] for i in range(40)] == [arrival(i) for i in range(40)]
+    np.testing.assert_allclose(t.arrays()["time"], 3.0 + 0.2 * t.step[:40])
+
+
 def test_dense_path_joins_the_edges_root_to_node(rng):
     t, X = _random_tree(rng, 30)
     i = 29

@@ -68,3 +68,16 @@ def test_ompl_checker_and_motion_validator_agree_with_numpy(rng):
         assert si.isValid(sa) == bool(ck.states_free(a[None])[0])
         assert si.checkMotion(sa, sb) == ck.motion_free(a, b)
     assert keep[1].calls == 50
+
+
+def test_time_free_checks_see_moving_keep_outs_at_the_start_time():
+    """Moving keep-outs: the time-free checks (OMPL's, the smoothers') query them at the checker's
+    start time; static keep-outs are queried without any time, as before."""
+    from ompl_lqr.scene import EllipsoidSet, Motion
+    sweep = EllipsoidSet.from_semi_axes([[0.0, 0.0, 0.0]], [0.3, 0.3, 0.3], motions=(Motion.constant_velocity([0.5, 0, 0]),))
+    at = np.array([[1.5, 0.0, 0.0, 0.0]])              # where the centre is at t = 3 s
+    assert not PositionChecker(sweep, (0, 1), start_time=3.0).states_free(at)[0]
+    assert PositionChecker(sweep, (0, 1)).states_free(at)[0] and PositionChecker(sweep, (0, 1)).snapshot == 0.0
+    assert checker().snapshot is None
+    with pytest.raises(InputError, match="start_time"):
+        PositionChecker(sweep, (0, 1), start_time=float("nan"))

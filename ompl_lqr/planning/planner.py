@@ -31,6 +31,7 @@ from . import parameters, solution, steering
 from .goal import GoalTarget
 from .sampling import Turn
 from .space import LQRSpace
+from .timing import TimedChecker
 from .tree import Tree
 from .validity import PositionChecker
 
@@ -75,7 +76,10 @@ class LQRRRTstar(ob.Planner):
 
     # ------------------------------------------------------------------ tree
     def _reset(self) -> None:
-        self.nodes = Tree(self.space.nx, self.space.nu)
+        # nodes carry arrival times from the checker's start time; moving keep-outs are checked at
+        # those times (.timing), static scenes keep the time-free checks (no TimedChecker at all)
+        self.nodes = Tree(self.space.nx, self.space.nu, dt=self.space.dt, t0=getattr(self.checker, "start_time", 0.0))
+        self._timed = TimedChecker.for_checker(self.checker, self.space.dt) if isinstance(self.checker, PositionChecker) else None
         self.iterations = self.rewires = self.solutions_found = self.goal_connections = self.rejected_solutions = 0
         self.nonlinear_check = None
         self._last_V = None
@@ -160,7 +164,8 @@ class LQRRRTstar(ob.Planner):
         else:
             out = sp.steer_many(x0[None], target[None], local, max_steps)
         states, controls = out.trajectory(0)
-        first = int(self.checker.first_collision(states))
+        first = int(self.checker.first_collision(states) if self._timed is None
+                    else self._timed.first_collision(states, self.nodes.time(i_near)))
         if first <= 0:
             return None
         full = first == states.shape[0] - 1
@@ -213,13 +218,17 @@ class LQRRRTstar(ob.Planner):
             if not np.isfinite(total[j]) or total[j] >= self.nodes.cost[i_near] + best[1]:
                 break
             xs, us = out.trajectory(int(j))
-            if self.collision_free(xs[None])[0]:
+            if self.collision_free(xs[None], self.nodes.time(cand[j]))[0]:
                 return int(cand[j]), float(out.cost[j]), xs.copy(), us.copy()
         return best
 
-    def collision_free(self, states) -> np.ndarray:
-        """(m,) collision check of steered trajectories (m, N+1, d) at the checker's resolution."""
-        return self.checker.trajectories_free(states)
+    def collision_free(self, states, t0=None, steps=None) -> np.ndarray:
+        """(m,) collision check of steered trajectories (m, N+1, d) at the checker's resolution;
+        with moving keep-outs, at the times t0 (m,) + k dt the robot is there (``steps``: the
+        length of each steer of a padded batch)."""
+        if self._timed is None or t0 is None:
+            return self.checker.trajectories_free(states)
+        return self._timed.trajectories_free(states, t0, steps)
 
     def rewire(self, i_new: int, near: np.ndarray) -> int:
         """Reconnect near nodes through the new node when its LQR steering to them is cheaper."""
@@ -240,12 +249,14 @@ class LQRRRTstar(ob.Planner):
         better = out.feasible() & (new_cost < self.nodes.cost[cand])
         if not better.any():
             return 0
-        better &= self.collision_free(out.states)
+        better &= self.collision_free(out.states, self.nodes.time(i_new), out.steps)
         count = 0
         for k in np.flatnonzero(better):
             j = int(cand[k])
             if new_cost[k] >= self.nodes.cost[j]:
                 continue
+            if self._timed is not None and not self._timed.rewire_free(self.nodes, j, self.nodes.step[i_new] + out.steps[k]):
+                continue   # the subtree would arrive when a moving keep-out is there: refused
             xs, us = out.trajectory(k)
             self.nodes.reparent(j, i_new, (xs.copy(), us.copy()), new_cost[k])
             count += 1
@@ -294,7 +305,7 @@ class LQRRRTstar(ob.Planner):
         if not out.feasible()[0] or total >= self.nodes.best_goal_cost():
             return -1
         xs, us = out.trajectory(0)
-        if not self.collision_free(xs[None])[0]:
+        if not self.collision_free(xs[None], self.nodes.time(i))[0]:
             return -1
         j = self.nodes.add(self._goal_x.copy(), i, total, self._goal_loc, (xs.copy(), us.copy()))
         self._check_goal(j)
@@ -324,6 +335,8 @@ class LQRRRTstar(ob.Planner):
 
     def _check_goal(self, i: int) -> None:
         self.nodes.at_goal[i], self.nodes.goal_distance[i] = self._goal.test(self.nodes.X[i])
+        if self.nodes.at_goal[i] and self._timed is not None:   # the robot holds at the goal after arrival
+            self.nodes.at_goal[i] = bool(self._timed.hold_free(self.nodes.X[i][None], self.nodes.time(i))[0])
 
     # ------------------------------------------------------------------ solution
     def solution_trajectory(self, i: int | None = None) -> Trajectory:
@@ -337,7 +350,8 @@ class LQRRRTstar(ob.Planner):
         """Node i's path (default: the best) flown on the nonlinear model with each edge's LQR
         controller (:func:`~.solution.fly_nonlinear`): collision_free, diverged, max_deviation,
         end_error, states."""
-        return solution.fly_nonlinear(self.nodes, self.space, self.checker, self.best_node if i is None else i)
+        free = None if self._timed is None else (lambda X: self._timed.trajectories_free(X, self.nodes.t0))
+        return solution.fly_nonlinear(self.nodes, self.space, self.checker, self.best_node if i is None else i, free)
 
     def _report(self, si, pdef, i: int, approximate: bool, difference: float) -> None:
         path, states = solution.ompl_path(si, self.space, self.nodes, i)

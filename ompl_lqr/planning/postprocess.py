@@ -9,6 +9,14 @@ PositionChecker on the states, plus the exact segment-vs-ellipsoid test). The re
 smoothed waypoints with the *full* system (the robot's 16 states: the arm is held by the same LQR at
 the configuration the planner locked it in), so the re-timed trajectory is what the controllers get.
 
+Every flight is checked against the keep-outs at the times it is flown (moving ones where their
+schedules put them) from the problem's start state and start time. The post-processing rule
+(:func:`postprocess`): the shortcut + re-timed flight is kept when it is collision-free; otherwise the
+fallbacks are flown in turn and the first collision-free one is kept — the planner's timed trajectory
+shortcut in space and time (:mod:`.timed_path`, only for a planner that gave one), the un-smoothed
+path re-timed, the planner's timed trajectory followed. When none is free, the first flight is
+reported with ``flown_status = "collision"`` and infinite costs (a failure, not a number).
+
 Costs compare across planners: ``lqr_cost`` = sum_k h (1/2 e'Qe + 1/2 u'Ru) of the re-timed
 trajectory about the goal (Q, R: the planner's LQR weights on the planned states / inputs),
 ``control_effort`` = sum_k h |u|^2 over the planned inputs; the smoothing gain is reported in
@@ -24,11 +32,13 @@ import numpy as np
 
 from ..control.setpoint import SetpointTracker
 from ..errors import InputError
-from ..scene.clearance import densify_polyline, polyline_clearance
+from ..scene.clearance import densify_polyline, hold_values, is_moving, polyline_clearance
 from .objective import path_cost
 from .retiming import RetimingOptions, RetimingResult, retime_path, track_reference, trajectory_cost
 from .smoothing import (PolylineCheck, SmoothingResult, lqr_shortcut, ompl_shortcut, path_length, random_shortcut,
                         segment_test, tracker_steer)
+from .timed_path import TimedCheck, TimedOptions, TimedPath, timed_shortcut
+from .timing import split_moving
 
 SMOOTHERS = ("shortcut", "ompl", "lqr", "none")
 REFERENCES = ("path", "trajectory")
@@ -60,6 +70,8 @@ class PostprocessOptions:
     gain_resolution: float = 0.02     # rad: the tracker's gain cache key (attitude + joints) resolution
     reference: str = "path"           # path: re-time the smoothed path's vertices; trajectory: follow the
     #                                   planner's own time-parameterised trajectory when one is given
+    fallback: bool = True             # a flight that collides: fly the fallbacks (module doc) in turn
+    timed: TimedOptions = field(default_factory=TimedOptions)   # the timed shortcut fallback
 
 
 @dataclass
@@ -69,6 +81,11 @@ class ProcessedPath:
     costs: dict
     planned_clearance: float
     smoothed_clearance: float
+
+    @property
+    def collision_free(self) -> bool:
+        """The flown trajectory cleared every keep-out at its times."""
+        return self.retiming.min_clearance >= 0.0
 
     def summary(self) -> dict:
         r = self.retiming
@@ -170,26 +187,132 @@ def postprocess(problem, states, *, rng: np.random.Generator,
 
         ropts = replace(ropts, channels=configuration_channels(space.system))
     t0 = time.perf_counter()
+    x0 = problem.full_start if np.allclose(states[0], problem.start) else None   # a moving start flown as it is
     if options.reference == "trajectory" and trajectory is not None:
         sm = smooth(problem, states, replace_options(options, smoother="none"), rng, tracker)
-        rt = track_reference(tracker, trajectory, ropts, keepouts=keepouts)
+        rt = track_reference(tracker, trajectory, ropts, keepouts=keepouts, x0=x0)
+        route, tried = "trajectory", ["trajectory"]
     else:
         sm = smooth(problem, states, options, rng, tracker)
-        rt = retime_path(tracker, space.embed(sm.path), ropts, keepouts=keepouts)
+        rt = retime_path(tracker, space.embed(sm.path), ropts, keepouts=keepouts, x0=x0,
+                         start_time=problem.start_time)
+        route, tried = "shortcut", ["shortcut"]
+        if options.fallback:
+            sm, rt, route = _apply_rule(problem, (route, sm, rt), tried,
+                                        _fallbacks(problem, states, trajectory, tracker, ropts, options, rng, x0))
     seconds = time.perf_counter() - t0
     traj = rt.trajectory
     traj.meta.update({"planned_states": space.planned.tolist(), "smoother": sm.method})
     layout = getattr(space.system, "layout", None)
     if layout is not None:
         traj.meta.update(state_names=layout.state_names(), input_names=layout.input_names())
-    # cost of the re-timed trajectory on the planned coordinates, with the planner's weights
+    costs = flown_costs(space, rt)
+    holds = holds_at_goal(rt.trajectory, keepouts)
+    status = "collision" if rt.min_clearance < 0.0 or not holds else rt.status   # reached | step_budget | collision
+    if status != "reached":   # a flight that collides or never arrives has no comparable cost (a failure)
+        costs.update(lqr_cost=float("inf"), control_effort=float("inf"))
+    costs.update(retiming_status=rt.status, flown_status=status, holds_at_goal=holds, route=route, routes_tried=tried,
+                 retiming_steps=rt.steps, postprocess_seconds=seconds,
+                 reference=options.reference if trajectory is not None else "path")
+    return ProcessedPath(sm, rt, costs, _clearance(states, keepouts, problem, trajectory),
+                         _clearance(sm.path, keepouts, problem, getattr(sm, "timed", None)))
+
+
+def flown_costs(space, rt: RetimingResult) -> dict:
+    """The re-timed trajectory's costs on the planned coordinates with the planner's weights, about
+    its last set-point (:func:`~.retiming.trajectory_cost`)."""
     from ..trajectory import Trajectory
 
+    traj = rt.trajectory
     planned_traj = Trajectory(traj.t, space.project(traj.x), traj.u[:, space.inputs])
-    costs = trajectory_cost(planned_traj, space.project(rt.waypoints[-1]), space.Q, space.R)
-    if not rt.reached:   # an unfinished closed loop has no comparable cost (clear failure, not a number)
-        costs.update(lqr_cost=float("inf"), control_effort=float("inf"))
-    costs.update(retiming_status=rt.status, retiming_steps=rt.steps, postprocess_seconds=seconds,
-                 reference=options.reference if trajectory is not None else "path")
-    return ProcessedPath(sm, rt, costs, polyline_clearance(states[:, :3], keepouts).minimum,
-                         polyline_clearance(sm.path[:, :3], keepouts).minimum)
+    return trajectory_cost(planned_traj, space.project(rt.waypoints[-1]), space.Q, space.R)
+
+
+def _apply_rule(problem, first, tried: list, fallbacks):
+    """The post-processing rule (module doc): (smoothing, re-timing, route) of the kept flight. The
+    first flight is kept when it is free; among moving keep-outs the timed shortcut (a flight that
+    keeps the plan's timing) is flown as well and the cheaper free one is kept; the other fallbacks
+    only while nothing is free. Nothing free: the first flight (reported as a collision)."""
+    keepouts = problem.checker.keepouts
+    def score(rt):
+        return flown_costs(problem.space, rt)["lqr_cost"] if _flown_ok(rt, keepouts) else float("inf")
+    best, best_cost = first, score(first[2])
+    compare = keepouts is not None and is_moving(keepouts)
+    for name, fly in fallbacks:
+        if np.isfinite(best_cost) and not (compare and name == "timed"):
+            break
+        sm, rt = fly()
+        tried.append(name)
+        cost = score(rt)
+        if cost < best_cost:
+            best, best_cost = (name, sm, rt), cost
+    name, sm, rt = best
+    return sm, rt, name
+
+
+def _flown_ok(rt: RetimingResult, keepouts) -> bool:
+    return rt.reached and rt.min_clearance >= 0.0 and holds_at_goal(rt.trajectory, keepouts)
+
+
+def holds_at_goal(flown, keepouts) -> bool:
+    """The robot can hold where the flight ends, from its last time on, clear of every moving
+    keep-out (their whole schedules; static ones are the flight's own check)."""
+    if keepouts is None or not is_moving(keepouts):
+        return True
+    moving = split_moving(keepouts)[1]
+    return bool(hold_values(moving, flown.x[-1:, :3], flown.t[-1])[0] >= 0.0)
+
+
+def _clearance(states, keepouts, problem, timed) -> float:
+    """A path's clearance at its times when it has them (the planner's own dense trajectory, a timed
+    shortcut), else where the keep-outs are at the start time."""
+    P = np.asarray(states, float)[:, :3]
+    t = getattr(timed, "t", None)
+    if t is None or len(t) != len(P):
+        t = np.full(len(P), problem.start_time)
+    return polyline_clearance(P, keepouts, t).minimum
+
+
+def _fallbacks(problem, states, trajectory, tracker, ropts, options, rng, x0):
+    """(name, fly() -> (SmoothingResult, RetimingResult)) in the order the rule tries them."""
+    space, keepouts = problem.space, problem.checker.keepouts
+
+    def timed():
+        sm, ref = timed_smoothing(problem, trajectory, rng, options)
+        return sm, track_reference(tracker, ref, ropts, keepouts=keepouts, x0=x0, feedforward=False)
+
+    def unsmoothed():
+        sm = smooth(problem, states, replace_options(options, smoother="none"), rng, tracker)
+        return sm, retime_path(tracker, space.embed(states), ropts, keepouts=keepouts, x0=x0,
+                               start_time=problem.start_time)
+
+    def followed():
+        sm = smooth(problem, states, replace_options(options, smoother="none"), rng, tracker)
+        return sm, track_reference(tracker, trajectory, ropts, keepouts=keepouts, x0=x0)
+
+    out = [("timed", timed)] if trajectory is not None else []
+    out.append(("path", unsmoothed))
+    if trajectory is not None:
+        out.append(("trajectory", followed))
+    return out
+
+
+def timed_smoothing(problem, trajectory, rng, options: PostprocessOptions = PostprocessOptions()):
+    """(SmoothingResult of method "timed" (``.timed``: the reference), the reference): the planner's
+    timed trajectory (full states, uniform step) shortcut in space and time (:mod:`.timed_path`,
+    ``options.timed``)."""
+    space, spacing, options = problem.space, options.cost_spacing, options.timed
+    X = space.project(trajectory.x)
+    dt = float(trajectory.t[1] - trajectory.t[0]) if len(trajectory) > 1 else space.dt
+    check = TimedCheck(problem.checker, dt, options.margin, options.moving_margin)
+    clock = time.perf_counter()
+    out, accepted = timed_shortcut(TimedPath(X, float(trajectory.t[0]), dt), check, problem.goal, space.Q,
+                                   problem.checker.position_indices, rng=rng, options=options)
+    ref = out.reference(space)
+    conf = [i for i in range(6) if i < space.nx]
+    sm = SmoothingResult(out.states, "timed", path_length(X, conf), path_length(out.states, conf), 0.0, 0.0,
+                         options.iterations, accepted, time.perf_counter() - clock, True)
+    sm.cost_before, sm.cost_after = resampled_cost(space, X, spacing), resampled_cost(space, out.states, spacing)
+    sm.length_before, sm.length_after = path_length(X, [0, 1, 2]), path_length(out.states, [0, 1, 2])
+    sm.timed = ref
+    return sm, ref

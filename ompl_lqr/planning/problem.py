@@ -4,6 +4,10 @@ goal region and ``og.SimpleSetup``, then ``solve(planner=<registry name>, time=.
     problem = PlanningProblem.from_scene(Scene.load("printer_to_site"), robot, planned="base")
     result = problem.solve("lqr_rrtstar", time=2.0)
     result.exact, result.cost, result.trajectory      # Trajectory kind "planned" for LQR-RRT*
+
+A problem may start from any state (velocity and rates too: a robot in flight) at any start time
+``start_time`` (the checker's clock: moving keep-outs are where their schedules put them then, and
+LQR-RRT*'s tree arrives at its nodes from then on, docs/planning.md "Time-aware planning").
 """
 from __future__ import annotations
 
@@ -78,7 +82,8 @@ class PlanResult:
 
 
 class PlanningProblem:
-    """An LQRSpace + checker + start/goal wired into ``og.SimpleSetup`` (``self.ss``)."""
+    """An LQRSpace + checker + start/goal wired into ``og.SimpleSetup`` (``self.ss``). The start
+    may move (any state inside the bounds); it is at the start at ``checker.start_time``."""
 
     def __init__(self, space: LQRSpace, checker: PositionChecker, start, goal, goal_tolerance: float = 0.05,
                  goal_metric: str = "euclidean"):
@@ -88,8 +93,10 @@ class PlanningProblem:
         self.start = as_array(start, "start", (space.nx,))
         self.goal = as_array(goal, "goal", (space.nx,))
         for label, x in (("start", self.start), ("goal", self.goal)):
-            if not checker.states_free(x[None])[0]:
-                raise InputError(label, x[checker.position_indices].tolist(), "position is in collision or outside the workspace")
+            if not self._free_there(label, x):
+                when = f"at t = {self.start_time:g} s" if label == "start" else "after the keep-outs' schedules end"
+                raise InputError(label, x[checker.position_indices].tolist(),
+                                 f"position is in collision {when} or outside the workspace")
             if not space.in_bounds(x)[0]:
                 raise InputError(label, x.tolist(), "outside the planning bounds")
         self.ss = og.SimpleSetup(space.ompl_space())
@@ -99,21 +106,42 @@ class PlanningProblem:
         space.set_state(st, self.start)
         self._start_state = st
         self.ss.setStartState(st)
+        self.full_start = space.embed(self.start)   # the robot's whole state at the start (re-timing starts there)
         self.goal_region = LQRGoalRegion(self.si, space, self.goal, goal_tolerance, goal_metric)
         self.ss.setGoal(self.goal_region)
+
+    @property
+    def start_time(self) -> float:
+        """The time [s] the robot is at ``start`` (the checker's clock)."""
+        return self.checker.start_time
+
+    def _free_there(self, label: str, x) -> bool:
+        """The start is free at the start time; the goal (static keep-outs: free; moving ones:) free
+        for good once every schedule has ended, else no plan could hold there."""
+        if label == "start" or self.checker.snapshot is None:
+            return bool(self.checker.states_free(x[None])[0])
+        from .timing import TimedChecker
+
+        timed = TimedChecker(self.checker, self.space.dt)
+        end = max(self.start_time, timed.moving.end_time())
+        return bool(timed.static.states_free(x[None])[0] and timed.hold_free(x[None], end)[0])
 
     # ------------------------------------------------------------------ from a scene
     @classmethod
     def from_scene(cls, scene, robot=None, planned: str = "base", goal_tolerance: float | None = None,
-                   goal_metric: str = "euclidean", **space_settings) -> "PlanningProblem":
+                   goal_metric: str = "euclidean", *, start=None, start_time: float = 0.0,
+                   **space_settings) -> "PlanningProblem":
         """The scene's bounds, keep-outs, start and goal for ``robot`` (default: the scene's);
-        ``space_settings``: the LQRSpace's (dt, steer_steps, Q, R, ...; defaults in
-        :data:`~.parameters.PARAMETERS`)."""
+        ``start``: instead of the scene's start, a robot state in flight — a full robot state
+        (``robot.nx``), a planned base state (12: position, attitude, velocity, rates; the arm at the
+        scene's start joints) or a scene ``Pose``; ``start_time``: when the robot is there [s]
+        (moving keep-outs are where their schedules put them then); ``space_settings``: the
+        LQRSpace's (dt, steer_steps, Q, R, ...; defaults in :data:`~.parameters.PARAMETERS`)."""
         from ..model import RobotModel
 
         robot = RobotModel.load(scene.robot) if robot is None else robot
         lay = robot.layout
-        x_start, x_goal = scene.start.state(lay), scene.goal.state(lay)
+        x_start, x_goal = start_state(scene.start.state(lay), start, lay), scene.goal.state(lay)
         low, high = scene.bounds.base_box()
         if planned == "all":
             full_low, full_high = np.empty(lay.nx), np.empty(lay.nx)
@@ -123,12 +151,17 @@ class PlanningProblem:
             low, high = full_low, full_high
         elif planned != "base":
             raise InputError("planned", planned, "must be 'base' or 'all'")
-        space = LQRSpace(robot, planned=planned, bounds=(low, high), x_fixed=x_start, **space_settings)
+        held = x_start.copy()
+        if planned == "base":
+            held[lay.joint_rates] = 0.0      # the locked arm is held still
+        space = LQRSpace(robot, planned=planned, bounds=(low, high), x_fixed=held, **space_settings)
         pos = scene.bounds.position
         checker = PositionChecker(scene.keepouts, position_indices=(0, 1, 2),
-                                  workspace=(np.asarray(pos.low), np.asarray(pos.high)))
+                                  workspace=(np.asarray(pos.low), np.asarray(pos.high)), start_time=start_time)
         tol = goal_tolerance if goal_tolerance is not None else (scene.goal.tolerance or 0.05)
-        return cls(space, checker, space.project(x_start), space.project(x_goal), tol, goal_metric)
+        problem = cls(space, checker, space.project(x_start), space.project(x_goal), tol, goal_metric)
+        problem.full_start = x_start.copy()
+        return problem
 
     # ------------------------------------------------------------------ solving
     def make_planner(self, name: str = "lqr_rrtstar", **params):
@@ -158,6 +191,24 @@ class PlanningProblem:
         tree = p.n if ours else _ompl_tree_size(p)
         progress = p.progress() if ours else {}
         return PlanResult(cfg.name, text, exact, states, cost, elapsed, tree, traj, progress)
+
+
+def start_state(scene_start: np.ndarray, start, layout) -> np.ndarray:
+    """The full robot state to start from: the scene's (``start`` None), a full state, a base state
+    (12, the arm held at the scene start's joints) or anything with ``state(layout)`` (a Pose)."""
+    if start is None:
+        return scene_start
+    if hasattr(start, "state"):
+        return start.state(layout)
+    x = as_array(start, "start")
+    if x.shape == (layout.nx,):
+        return x.copy()
+    base = np.asarray(layout.base_states)
+    if x.shape == (base.size,):
+        full = scene_start.copy()
+        full[base] = x
+        return full
+    raise InputError("start", x.shape, f"expected a full robot state ({layout.nx}) or a base state ({base.size})")
 
 
 def _ompl_tree_size(planner) -> int:

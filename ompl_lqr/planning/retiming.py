@@ -16,8 +16,11 @@ gives states, inputs and times: a :class:`Trajectory` of kind ``retimed``, with 
 
 Collision safety: LQR tracking does not guarantee avoidance (the paper says so), so the closed loop
 is checked densely against the keep-outs (:func:`~ompl_lqr.scene.clearance.polyline_clearance`,
-positions interpolated finer than the smallest semi-axis); on a violation :func:`retime_path`
-retries with denser waypoints and a tighter advance tolerance.
+positions interpolated finer than the smallest semi-axis; moving keep-outs at the flown times); on a
+violation of a *static* keep-out :func:`retime_path` retries with denser waypoints and a tighter
+advance tolerance (the tracker cut a corner). A moving keep-out met on the way is a timing error that
+denser waypoints do not fix (they only slow the flight down, which dodges a crossing keep-out by
+luck), so it is reported, not retried (post-processing then tries its fallbacks).
 """
 from __future__ import annotations
 
@@ -28,7 +31,7 @@ import numpy as np
 
 from ..control.setpoint import SetpointTracker, hover_setpoint
 from ..errors import InputError, PlanningError
-from ..scene.clearance import polyline_clearance, subdivide
+from ..scene.clearance import is_moving, polyline_clearance, split_moving, subdivide
 from ..trajectory import Trajectory
 from ..validation import as_array
 from .settling import settling_time
@@ -168,11 +171,14 @@ def track_waypoints(tracker: SetpointTracker, waypoints: Array, options: Retimin
 
 def retime_path(tracker: SetpointTracker, path: Array, options: RetimingOptions = RetimingOptions(), *,
                 keepouts=None, position: slice | Sequence[int] = slice(0, 3),
-                x0: Array | None = None) -> RetimingResult:
-    """Re-time a time-free ``path`` (M, nx) of the tracker's system (module doc).
+                x0: Array | None = None, start_time: float = 0.0) -> RetimingResult:
+    """Re-time a time-free ``path`` (M, nx) of the tracker's system (module doc), flown from ``x0``
+    (default: the path's first row; a moving state is flown from as it is) at ``start_time``
+    (the trajectory's clock; moving keep-outs are checked at those times).
 
     With ``keepouts`` (an EllipsoidSet-like object) the closed loop is checked densely and re-run
-    with denser waypoints / tighter tolerance while its clearance is below ``clearance_margin``.
+    with denser waypoints / tighter tolerance while its clearance from the static keep-outs is below
+    ``clearance_margin`` (a moving keep-out met on the way is reported, not retried: module doc).
     A goal not reached within the step budget gives ``status="step_budget"`` (``reached=False``).
     """
     path = as_array(path, "path", (None, tracker.nx))
@@ -181,15 +187,18 @@ def retime_path(tracker: SetpointTracker, path: Array, options: RetimingOptions 
     start = path[0] if x0 is None else as_array(x0, "x0", (tracker.nx,))
     opts = options
     best = None
+    fixable = split_moving(keepouts)[0] if keepouts is not None and is_moving(keepouts) else keepouts
     for attempt in range(1, options.retries + 2):
         wps = retiming_waypoints(path, opts, hold=start)
         traj, times, reached = track_waypoints(tracker, wps, opts, x0=start)
+        traj.t, times = traj.t + start_time, times + start_time
         clearance = _min_clearance(traj, position, keepouts)
+        static = clearance if fixable is keepouts else _min_clearance(traj, position, fixable)
         ts = settling_time(traj.t, traj.x, wps[-1], fraction=opts.settle_fraction, atol=opts.settle_atol,
                            channels=opts.channels)
         best = RetimingResult(traj, ts, reached, clearance, wps, times, attempt,
                               "reached" if reached else "step_budget", len(traj) - 1)
-        if clearance >= opts.clearance_margin or keepouts is None:
+        if keepouts is None or static >= opts.clearance_margin:
             break
         spacing = opts.spacing if opts.spacing is not None else _max_step(path, opts.channels)
         f = opts.retry_factor
@@ -208,7 +217,8 @@ def track_reference(tracker: SetpointTracker, reference: Trajectory, options: Re
     u_k = clip(u_ref(t_k) + K (x_k - x_ref(t_k))) on the nonlinear model at the tracker's step, K of
     the reference point (cached by the tracker's gain key); after the reference ends its last state
     (hover form over ``options.channels``) is regulated until ``final_tol`` plus ``hold``, within the
-    step budget. Same result type as :func:`retime_path`; ``waypoints`` are the reference samples."""
+    step budget. The result keeps the reference's clock (its times start at ``reference.t[0]``).
+    Same result type as :func:`retime_path`; ``waypoints`` are the reference samples."""
     ref_x = as_array(reference.x, "reference.x", (None, tracker.nx))
     T = float(reference.t[-1] - reference.t[0])
     h = tracker.h
@@ -232,12 +242,13 @@ def track_reference(tracker: SetpointTracker, reference: Trajectory, options: Re
         u = tracker.control(x, R[k], u_ff=Uff[k]) if following else tracker.control(x, goal)
         x = _advance(tracker, x, u, k * h, xs, us)
     traj = _retimed(xs, us, tracker.nu, h, reference="trajectory")
+    traj.t = traj.t + reference.t[0]      # the reference's clock (a plan from a start time)
     X = traj.x
     reached = reached_at is not None
     clearance = _min_clearance(traj, position, keepouts)
     ts = settling_time(traj.t, X, goal, fraction=options.settle_fraction, atol=options.settle_atol,
                        channels=options.channels)
-    times = np.minimum(t_ref - t_ref[0], traj.t[-1])
+    times = np.minimum(t_ref, traj.t[-1])
     traj.meta.update({"settling_time": ts, "reached": reached, "min_clearance": clearance, "attempts": 1,
                       "status": "reached" if reached else "step_budget"})
     return RetimingResult(traj, ts, reached, clearance, R, times, 1, "reached" if reached else "step_budget",

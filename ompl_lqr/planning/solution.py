@@ -18,7 +18,10 @@ from .tree import Tree
 def solution_trajectory(tree: Tree, space, i: int, planner: str) -> Trajectory:
     """The dynamically feasible LQR trajectory root -> node i (kind "planned", full state)."""
     xs, us = tree.dense_path(i)
-    return space.to_trajectory(xs, us, {"planner": planner, "cost": float(tree.cost[i]), "nodes": tree.path(i)})
+    traj = space.to_trajectory(xs, us, {"planner": planner, "cost": float(tree.cost[i]), "nodes": tree.path(i),
+                                        "start_time": tree.t0, "node_times": tree.time(np.array(tree.path(i))).tolist()})
+    traj.t = traj.t + tree.t0     # the planner's clock: the root arrives at the problem's start time
+    return traj
 
 
 def cheapest_verified(tree: Tree, reported: float, flight_ok) -> tuple[int, int]:
@@ -35,11 +38,12 @@ def cheapest_verified(tree: Tree, reported: float, flight_ok) -> tuple[int, int]
         rejected += 1
 
 
-def fly_nonlinear(tree: Tree, space, checker, i: int) -> dict:
+def fly_nonlinear(tree: Tree, space, checker, i: int, free=None) -> dict:
     """Fly node i's path on the NONLINEAR model with each edge's LQR controller
     (u = clip(K (x - edge target)), same step counts) and compare with the planned (linear
-    closed-loop) path: ``collision_free`` of the flown path, ``diverged``, ``max_deviation`` (max
-    state error norm), ``end_error`` (flown end vs node i), ``states`` (flown, (N+1, d))."""
+    closed-loop) path: ``collision_free`` of the flown path (by ``free(states (1, N+1, d))``, the
+    time-aware check of a moving scene; default the checker's), ``diverged``, ``max_deviation``
+    (max state error norm), ``end_error`` (flown end vs node i), ``states`` (flown, (N+1, d))."""
     chain = tree.path(i)
     steps = [len(tree.edges[j][1]) for j in chain[1:]]
     flown, _ = space.track_nonlinear(tree.X[chain[0]], tree.edge_target[chain[1:]], steps)
@@ -48,7 +52,8 @@ def fly_nonlinear(tree: Tree, space, checker, i: int) -> dict:
         return {"collision_free": False, "diverged": True, "max_deviation": float("inf"),
                 "end_error": float("inf"), "states": flown}
     err = np.linalg.norm(flown - planned, axis=1)
-    return {"collision_free": bool(checker.trajectories_free(flown[None])[0]), "diverged": False,
+    free = checker.trajectories_free if free is None else free
+    return {"collision_free": bool(free(flown[None])[0]), "diverged": False,
             "max_deviation": float(err.max()), "end_error": float(err[-1]), "states": flown}
 
 

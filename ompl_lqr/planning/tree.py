@@ -3,21 +3,25 @@
 Per node: its state ``X``, ``parent`` (-1 at the root), cost-to-come ``cost``, the LQR about it
 (``S``, ``K``, cache ``entry``), the target its edge was steered towards (``edge_target``; the node
 itself unless the extension was cut), goal status (``at_goal``, ``goal_distance``), and the edge
-from its parent (``edges[i]`` = (states (k+1, d), controls (k, nu))). Children lists make a
-rewire's cost update one walk over the moved subtree.
+from its parent (``edges[i]`` = (states (k+1, d), controls (k, nu))), and its arrival ``step``
+(steps of ``dt`` from the root, which arrives at ``t0``: :meth:`time`; integers, so a rewire's
+shift is exact). Children lists make a rewire's cost and arrival update one walk over the moved
+subtree.
 """
 from __future__ import annotations
 
 import numpy as np
 
-ARRAYS = ("X", "parent", "cost", "S", "K", "entry", "edge_target", "at_goal", "goal_distance")
+ARRAYS = ("X", "parent", "cost", "S", "K", "entry", "edge_target", "at_goal", "goal_distance", "step")
 
 
 class Tree:
-    """The nodes of one planner run in ``d`` planned states and ``m`` inputs."""
+    """The nodes of one planner run in ``d`` planned states and ``m`` inputs, edges stepped at
+    ``dt`` from a root arriving at ``t0``."""
 
-    def __init__(self, d: int, m: int, capacity: int = 1024):
+    def __init__(self, d: int, m: int, capacity: int = 1024, dt: float = 1.0, t0: float = 0.0):
         self.d, self.m = int(d), int(m)
+        self.dt, self.t0 = float(dt), float(t0)
         cap = int(capacity)
         self.X = np.empty((cap, d))
         self.parent = np.full(cap, -1, dtype=np.int64)
@@ -28,6 +32,7 @@ class Tree:
         self.edge_target = np.empty((cap, d))   # the target each node's edge was steered towards
         self.at_goal = np.zeros(cap, bool)
         self.goal_distance = np.full(cap, np.inf)
+        self.step = np.zeros(cap, dtype=np.int64)   # arrival: steps of dt after the root
         self.edges: list = []          # per node: (states (k+1, d), controls (k, nu)) from its parent
         self.children: list = []
         self.n = 0
@@ -54,6 +59,7 @@ class Tree:
         self.S[i], self.K[i], self.entry[i] = local.S, local.K, local.entry
         self.edge_target[i] = x if target is None else target
         self.at_goal[i], self.goal_distance[i] = False, np.inf
+        self.step[i] = self.step[parent] + len(edge[1]) if parent >= 0 else 0
         self.edges.append(edge)
         self.children.append([])
         if parent >= 0:
@@ -63,18 +69,24 @@ class Tree:
 
     def reparent(self, j: int, parent: int, edge, cost: float) -> None:
         """Node j now hangs from ``parent`` through ``edge`` (steered to j itself) at cost-to-come
-        ``cost``; its subtree's costs shift by the same amount."""
+        ``cost``; its subtree's costs and arrival steps shift by the same amounts."""
         self.children[self.parent[j]].remove(j)
         self.parent[j] = parent
         self.children[parent].append(j)
         self.edges[j] = edge
         self.edge_target[j] = self.X[j]
         delta = cost - self.cost[j]
+        shift = self.step[parent] + len(edge[1]) - self.step[j]
         stack = [j]
         while stack:
             k = stack.pop()
             self.cost[k] += delta
+            self.step[k] += shift
             stack.extend(self.children[k])
+
+    def time(self, i):
+        """Arrival time(s) [s] of node(s) ``i``: t0 + dt x step."""
+        return self.t0 + self.dt * self.step[i]
 
     def metric_to_all(self, x, local, space) -> np.ndarray:
         """(n,) V_x(node) for every node, ``local`` the LQR about x. With a shared (cached) S,
@@ -126,7 +138,8 @@ class Tree:
         return float(self.cost[b]) if b >= 0 else float("inf")
 
     def arrays(self) -> dict:
-        """The tree as arrays: states (n, d), parent (n,) (-1 at the root), cost (n,), at_goal (n,)."""
+        """The tree as arrays: states (n, d), parent (n,) (-1 at the root), cost (n,), at_goal (n,),
+        time (n,) (arrival)."""
         n = self.n
         return {"states": self.X[:n].copy(), "parent": self.parent[:n].copy(), "cost": self.cost[:n].copy(),
-                "at_goal": self.at_goal[:n].copy()}
+                "at_goal": self.at_goal[:n].copy(), "time": self.time(np.arange(n))}

@@ -11,7 +11,9 @@ trajectory is one vectorised ``is_free`` call over all interpolated points.
 * :class:`PositionChecker`: the numpy checker (states, motions, batches of trajectories).
 * :class:`ValidityChecker` (``ob.StateValidityChecker``) and :class:`MotionValidator`
   (``ob.MotionValidator``): the same checks for OMPL; :func:`install` sets both on a
-  SpaceInformation. Obstacles are static here (moving obstacles are checked at t = None).
+  SpaceInformation. These checks know no time: moving keep-outs are seen where they are at the
+  checker's ``start_time`` (the problem's t0; LQR-RRT*'s time-aware edge checks are
+  :mod:`.timing`'s, and its root arrives at that time).
 """
 from __future__ import annotations
 
@@ -22,7 +24,8 @@ from ompl import base as ob
 
 from ..validation import as_array
 from ..errors import InputError
-from ..scene.clearance import points_clearance, points_free, sampling_step, segment_samples, smallest_length
+from ..scene.clearance import (is_moving, points_clearance, points_free, sampling_step, segment_samples,
+                              smallest_length)
 
 
 class PositionChecker:
@@ -33,11 +36,16 @@ class PositionChecker:
     ``workspace``: (low (3,), high (3,)) the position must stay in (None: no box).
     ``resolution``: motion-check step [m]; default ``fraction`` x the smallest keep-out length
     (never above ``max_resolution``).
+    ``start_time``: the problem's clock at the start [s]: these time-free checks see moving
+    keep-outs where they are then (static keep-outs: no time at all), and LQR-RRT*'s root arrives then.
     """
 
     def __init__(self, keepouts, position_indices=(0, 1, 2), workspace=None, resolution: float | None = None,
-                 fraction: float = 0.5, max_resolution: float = 0.1, pad=(0.0, 0.0, 0.0)):
+                 fraction: float = 0.5, max_resolution: float = 0.1, pad=(0.0, 0.0, 0.0), start_time: float = 0.0):
         self.keepouts = keepouts
+        self.start_time = float(as_array(start_time, "start_time", ()))
+        # the time the time-free checks query moving keep-outs at (None: nothing moves, no time at all)
+        self.snapshot = self.start_time if keepouts is not None and is_moving(keepouts) else None
         self.position_indices = np.asarray(position_indices, dtype=int)
         if not 1 <= self.position_indices.size <= 3:
             raise InputError("position_indices", position_indices, "need 1 to 3 indices")
@@ -73,7 +81,7 @@ class PositionChecker:
         ok = self._inside(P)
         self.point_checks += P.shape[0]
         if self.keepouts is not None and ok.any():
-            ok[ok] = points_free(self.keepouts, P[ok])
+            ok[ok] = points_free(self.keepouts, P[ok], self.snapshot)
         return ok
 
     def states_free(self, X) -> np.ndarray:
@@ -142,7 +150,8 @@ class ValidityChecker(ob.StateValidityChecker):
     def clearance(self, state) -> float:
         if getattr(self.checker.keepouts, "clearance", None) is None:
             return 0.0       # OMPL's default when the keep-outs cannot tell a distance
-        return float(points_clearance(self.checker.keepouts, self.checker.positions(self.space.to_numpy(state)))[0])
+        return float(points_clearance(self.checker.keepouts, self.checker.positions(self.space.to_numpy(state)),
+                                      self.checker.snapshot)[0])
 
 
 class MotionValidator(ob.MotionValidator):
