@@ -99,7 +99,8 @@ def test_valid_scene_and_defaults():
 def test_shipped_scene_loads_with_free_endpoints(name):
     """Start and goal clear (where moving keep-outs are at t = 0; the goal also for good once every
     schedule has ended) and inside the bounds."""
-    from ompl_lqr.scene.clearance import hold_values, is_moving, split_moving
+    from ompl_lqr.scene.clearance import is_moving
+    from ompl_lqr.scene.moving import hold_values, split_moving
 
     scene = Scene.load(name)
     ends = np.array([scene.start.position, scene.goal.position])

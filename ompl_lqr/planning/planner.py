@@ -11,7 +11,10 @@ The tree (:mod:`.tree`) lives in preallocated numpy arrays grown by doubling; ne
 vectorised expression over all nodes, and all candidate parents (and all rewiring candidates) are
 steered in one vectorised rollout. The parameters are the ``planner`` rows of
 :data:`~.parameters.PARAMETERS` (validated attributes); the solution, its nonlinear flight and the
-OMPL views of the tree are built by :mod:`.solution`.
+OMPL views of the tree are built by :mod:`.solution`. Every node carries its arrival time (the
+checker's start time at the root, k dt per edge of k steps); among moving keep-outs every edge,
+rewire (its whole subtree moves in time), goal hold and nonlinear flight is checked at the times the
+robot is there (:mod:`.timing`); static scenes keep the time-free checks unchanged.
 
 OMPL 2.0.1 limits (docs/planning.md): ``params()``/progress properties cannot be declared from
 Python, so the parameters are :meth:`parameters`, progress is :meth:`progress`; the tree is

@@ -32,13 +32,13 @@ import numpy as np
 
 from ..control.setpoint import SetpointTracker
 from ..errors import InputError
-from ..scene.clearance import densify_polyline, hold_values, is_moving, polyline_clearance
+from ..scene.clearance import densify_polyline, is_moving, polyline_clearance
+from ..scene.moving import hold_values, split_moving
 from .objective import path_cost
 from .retiming import RetimingOptions, RetimingResult, retime_path, track_reference, trajectory_cost
 from .smoothing import (PolylineCheck, SmoothingResult, lqr_shortcut, ompl_shortcut, path_length, random_shortcut,
                         segment_test, tracker_steer)
 from .timed_path import TimedCheck, TimedOptions, TimedPath, timed_shortcut
-from .timing import split_moving
 
 SMOOTHERS = ("shortcut", "ompl", "lqr", "none")
 REFERENCES = ("path", "trajectory")

@@ -31,7 +31,8 @@ import numpy as np
 
 from ..control.setpoint import SetpointTracker, hover_setpoint
 from ..errors import InputError, PlanningError
-from ..scene.clearance import is_moving, polyline_clearance, split_moving, subdivide
+from ..scene.clearance import is_moving, polyline_clearance, subdivide
+from ..scene.moving import split_moving
 from ..trajectory import Trajectory
 from ..validation import as_array
 from .settling import settling_time

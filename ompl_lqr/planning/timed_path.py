@@ -32,7 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..scene.clearance import ellipsoids_of, hold_values, moving_segment_values
+from ..scene.clearance import ellipsoids_of
+from ..scene.moving import hold_values, moving_segment_values
 from ..trajectory import Trajectory
 from .smoothing import PolylineCheck, segment_test
 from .timing import TimedChecker, split_moving
@@ -48,10 +49,10 @@ class TimedOptions:
     accel: float = 0.05           # m/s^2 ramps (1.5 N on the ~10 kg base: 0.15 m/s^2 available)
     rate: float = 0.15            # rad/s attitude cruise
     angular_accel: float = 0.05   # rad/s^2
-    iterations: int = 150
+    iterations: int = 200
     margin: float = 0.05          # m: new pieces clear the static keep-outs by this
     moving_margin: float = 0.10   # m: new or shifted rows clear the moving keep-outs by this (tracking lag)
-    waits: tuple[float, ...] = (0.0, 1.0, 2.0, 4.0, 7.0, 11.0, 16.0)   # s held at a piece's end
+    waits: tuple[float, ...] = (0.0, 0.6, 1.2, 2.4, 4.0, 6.0, 9.0, 13.0, 18.0, 25.0, 35.0)   # s held at a piece's end
 
 
 @dataclass

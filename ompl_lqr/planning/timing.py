@@ -23,7 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..scene.clearance import hold_values, is_moving, moving_segment_values, split_moving
+from ..scene.clearance import is_moving
+from ..scene.moving import hold_values, moving_segment_values, split_moving
 from .validity import PositionChecker
 
 __all__ = ["TimedChecker", "split_moving", "subtree_segments"]
