@@ -80,7 +80,7 @@ def run_plan(scene_spec: str, planner: str, plan_time: float, out: Path, seed: i
         done("plan")
 
         processed = postprocess(problem, result.states, rng=np.random.default_rng(seed),
-                                options=PostprocessOptions(smoother=smoother))
+                                options=PostprocessOptions(smoother=smoother), trajectory=result.trajectory)
         sm, rt = processed.smoothing, processed.retiming
         untimed_path(sm.path, problem.space.state_map, "smoothed", {"method": sm.method},
                      getattr(problem.space.system, "layout", None)).save(out / "smoothed.npz")
