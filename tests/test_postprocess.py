@@ -188,6 +188,11 @@ def test_a_time_aware_plan_is_flown_at_its_times_and_faster_than_following_it():
                            options=PostprocessOptions(reference="trajectory")).summary()
     assert followed["flown_status"] == "reached" and s["lqr_cost"] < followed["lqr_cost"]
     assert out.retiming.trajectory.duration < followed["retimed_duration"]
+    # a "plan" whose own timing meets the ball (the straight line, timed): no timed shortcut of it
+    fast = Trajectory(h * np.arange(11), np.c_[np.linspace(START, GOAL, 11)[:, :3], np.zeros((11, 3))],
+                      np.zeros((11, 3)), {"kind": "planned"})
+    s = postprocess(pr, fast.x, rng=np.random.default_rng(0), trajectory=fast).summary()
+    assert "timed" not in s["routes_tried"] and s["flown_status"] == "collision"
 
 
 def test_a_flight_that_cannot_hold_at_the_goal_is_a_collision():

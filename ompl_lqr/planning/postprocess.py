@@ -39,6 +39,7 @@ from .retiming import RetimingOptions, RetimingResult, retime_path, track_refere
 from .smoothing import (PolylineCheck, SmoothingResult, lqr_shortcut, ompl_shortcut, path_length, random_shortcut,
                         segment_test, tracker_steer)
 from .timed_path import TimedCheck, TimedOptions, TimedPath, timed_shortcut
+from .timing import TimedChecker
 
 SMOOTHERS = ("shortcut", "ompl", "lqr", "none")
 REFERENCES = ("path", "trajectory")
@@ -290,11 +291,24 @@ def _fallbacks(problem, states, trajectory, tracker, ropts, options, rng, x0):
         sm = smooth(problem, states, replace_options(options, smoother="none"), rng, tracker)
         return sm, track_reference(tracker, trajectory, ropts, keepouts=keepouts, x0=x0)
 
-    out = [("timed", timed)] if trajectory is not None else []
+    out = [("timed", timed)] if trajectory is not None and timed_plan_free(problem, trajectory) else []
     out.append(("path", unsmoothed))
     if trajectory is not None:
         out.append(("trajectory", followed))
     return out
+
+
+def timed_plan_free(problem, trajectory) -> bool:
+    """The timed shortcut starts from a plan that is free at its own times (a time-aware planner's;
+    a time-free planner's timing was never checked): on a uniform grid and free there."""
+    t = np.asarray(trajectory.t, float)
+    if len(t) < 2 or not np.allclose(np.diff(t), t[1] - t[0], rtol=1e-9, atol=1e-12):
+        return False
+    X = problem.space.project(trajectory.x)
+    timed = TimedChecker.for_checker(problem.checker, float(t[1] - t[0]))
+    if timed is None:
+        return bool(problem.checker.trajectories_free(X[None])[0])
+    return bool(timed.trajectories_free(X[None], float(t[0]))[0])
 
 
 def timed_smoothing(problem, trajectory, rng, options: PostprocessOptions = PostprocessOptions()):
