@@ -6,10 +6,12 @@ from ompl_lqr.planning import registry
 from ompl_lqr.planning.planner import LQRRRTstar
 
 NAMES = ["bitstar", "informed_rrtstar", "lqr_rrtstar", "rrtconnect", "rrtstar", "rrtstar_lqr"]
+CONTROL = ["oc_est", "oc_kpiece1", "oc_rrt"]   # built on a control problem: tests/test_kinodynamic.py
 
 
 def test_every_shipped_config_loads_and_builds():
-    assert registry.list_planners() == NAMES
+    assert registry.list_planners() == sorted(NAMES + CONTROL)
+    assert [n for n in registry.list_planners() if registry.load_config(n).is_control] == CONTROL
     pr = problem()
     for name in NAMES:
         p = registry.make_planner(name, pr.si, pr.space)  # checker found on si for ours
@@ -24,6 +26,7 @@ def test_unknown_name_lists_the_known_ones():
 
 @pytest.mark.parametrize("body, field", [
     ("name: bad\nplanner: og.Nope\n", "planner"),
+    ("name: bad\nplanner: oc.Nope\n", "planner"),
     ("name: bad\nplanner: LQRRRTstar\nobjective: fast\n", "objective"),
     ("name: bad\nplanner: LQRRRTstar\ncolour: red\n", "colour"),
     ("name: other\nplanner: LQRRRTstar\n", "name"),

@@ -1,17 +1,19 @@
-"""Planner benchmark: ``ompl.tools.Benchmark`` on the shipped scenes, the Planner Arena database, and
-every solved path through the same smoothing + LQR re-timing (:mod:`ompl_lqr.planning.postprocess`).
+"""Planner benchmark: ``ompl.tools.Benchmark`` on the benchmark scenes (:mod:`.scenes`), the
+Planner Arena database, and every exact plan flown through the same post-processing (:mod:`.flown`).
 
-OMPL's Benchmark runs all planners of one experiment under one optimisation objective, so each
-scene gives one experiment per objective in use (``<scene>-lqr``: LQR-RRT*, RRT* with the LQR cost,
-BIT*, ...; ``<scene>-path_length``: stock RRT*, RRTConnect). All experiments go into one log per
-scene and one SQLite database (``readBenchmarkLog`` + ``computeViews``: Planner Arena's format).
+OMPL's Benchmark runs all planners of one experiment on one SimpleSetup under one objective, so each
+scene (and view: :data:`.scenes.VIEWS`) gives one experiment per group: ``<scene>-lqr`` (LQR-RRT*,
+RRT* with the LQR cost, BIT*, ...), ``<scene>-path_length`` (stock RRT*, RRTConnect) and
+``<scene>-control`` (OMPL's kinodynamic planners on :class:`~ompl_lqr.planning.kinodynamic.KinodynamicProblem`);
+the swept view's experiments are ``<scene>+swept-<group>``. Each planner configuration runs in its
+own forked child process (``isolate``), with its own log; all logs go into one SQLite database.
 
 What the Benchmark cannot record we measure in its events (docs/planning.md, 'OMPL 2.0.1 from Python'):
 * ``PostRunEvent`` custom columns are not saved, so the solved path of every run is copied out in
-  the event and post-processed afterwards (LQR cost, control effort, settling time, clearance);
-* our Python planner cannot declare progress properties, so its time to first solution comes
-  from its own ``progress()``; stock planners' from the DB's ``progress`` table (first finite
-  ``best cost``), or their run time when they stop at the first solution (RRTConnect);
+  the event, post-processed afterwards and written into the log as run attributes (:mod:`.flown`);
+* our Python planner cannot declare progress properties: :class:`ProgressSampler` samples its
+  ``best_cost`` / ``iterations`` every ``timeBetweenUpdates`` through the termination condition it
+  polls, and the samples become the log's progress rows (:mod:`.arena_log`);
 * an exception inside a Python planner aborts ``benchmark()``: our planner's ``solve`` is wrapped
   so an error becomes a CRASH status for that run (logged), not a lost benchmark.
 """
@@ -19,7 +21,6 @@ from __future__ import annotations
 
 import logging
 import math
-import sqlite3
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,11 +29,18 @@ import numpy as np
 
 from ..atomic import atomic_path, write_json
 from ..errors import OmplLqrError
+from .database import build_database, first_solution_times_from_db, progress_curves
+from .flown import annotate_log, postprocess_records
+from .scenes import BENCH_SCENES, VIEWS, load_scene, planning_problem, views_of
+from .summary import summarise
 
 log = logging.getLogger(__name__)
 
 MAX_MEM_MB = 4096.0   # ot.Request maxMem: past it the Benchmark stops every further run at once
-DEFAULT_PLANNERS = ("lqr_rrtstar", "rrtstar", "rrtstar_lqr", "informed_rrtstar", "bitstar", "rrtconnect")
+UPDATE_PERIOD = 0.05  # s, ot.Request timeBetweenUpdates (progress sampling)
+DEFAULT_PLANNERS = ("lqr_rrtstar", "rrtstar", "rrtstar_lqr", "informed_rrtstar", "bitstar", "rrtconnect",
+                    "oc_rrt", "oc_est", "oc_kpiece1")
+CONTROL = "control"   # the group of OMPL control planners (their own SimpleSetup)
 
 
 @dataclass
@@ -49,15 +57,60 @@ class RunRecord:
     first_solution_time: float | None
     post: dict = field(default_factory=dict)
     ended_early: bool = False     # unsolved and stopped long before max_time (the Benchmark's memory cap)
+    view: str = "motion"
+    ours: bool = False
+    trajectory: object = None     # the planner's own timed trajectory (LQR-RRT*, control planners)
+    progress: list | None = None  # LQR-RRT*: sampled progress rows (dicts of flown.PROGRESS_COLUMNS)
+    final: dict = field(default_factory=dict)     # LQR-RRT*: best_cost, iterations at the end
+    settings: dict = field(default_factory=dict)  # LQR-RRT*: its parameters (Planner Arena settings)
 
 
-def guard_solve(planner) -> None:
-    """Make an exception in a Python planner's ``solve`` a CRASH status instead of aborting Benchmark."""
+class ProgressSampler:
+    """OMPL's progress thread for a Python planner: while ``solve`` polls its termination condition,
+    every ``period`` seconds the planner's best cost and iteration count are recorded (a Python
+    planner cannot declare progress properties; docs/planning.md)."""
+
+    def __init__(self, planner, period: float = UPDATE_PERIOD):
+        self.planner, self.period = planner, float(period)
+        self.rows: list[dict] = []
+        self._t0, self._next = 0.0, math.inf
+
+    def start(self) -> None:
+        self.rows = []
+        self._t0, self._next = time.perf_counter(), self.period
+
+    def sample(self, t: float) -> None:
+        p = self.planner
+        self.rows.append({"time": t, "best cost": p.best_cost if math.isfinite(p.best_cost) else None,
+                          "iterations": int(p.iterations)})
+
+    def wrap(self, ptc):
+        sampler = self
+
+        class Polled:
+            def __call__(self):
+                t = time.perf_counter() - sampler._t0
+                if t >= sampler._next:
+                    sampler.sample(t)
+                    sampler._next = (math.floor(t / sampler.period) + 1) * sampler.period
+                return ptc()
+
+            eval = __call__
+
+        return Polled()
+
+
+def guard_solve(planner, sampler: ProgressSampler | None = None) -> None:
+    """Make an exception in a Python planner's ``solve`` a CRASH status instead of aborting Benchmark;
+    with ``sampler``, the termination condition it polls also samples its progress."""
     from ompl import base as ob
 
     inner = planner.solve
 
     def solve(ptc):
+        if sampler is not None:
+            sampler.start()
+            ptc = sampler.wrap(ptc)
         try:
             return inner(ptc)
         except Exception as exc:  # noqa: BLE001 - any planner bug must not abort the whole benchmark
@@ -68,19 +121,57 @@ def guard_solve(planner) -> None:
     planner.solve = solve
 
 
-class PlannerExperiment:
-    """One Benchmark experiment: a scene's problem, one objective, some planner configurations."""
+def experiment_group(name: str) -> str:
+    """The experiment a configuration belongs to: its objective, or ``control`` for ``oc.`` planners."""
+    from ..planning import registry
 
-    def __init__(self, problem, scene_name: str, objective: str, planners: list[str], seed: int):
+    cfg = registry.load_config(name)
+    return CONTROL if cfg.is_control else cfg.objective
+
+
+def group_by_objective(planners) -> dict[str, list[str]]:
+    groups: dict[str, list[str]] = {}
+    for name in planners:
+        groups.setdefault(experiment_group(name), []).append(name)
+    return groups
+
+
+def experiment_name(scene_name: str, view: str, group: str) -> str:
+    return f"{scene_name}-{group}" if view == "motion" else f"{scene_name}+{view}-{group}"
+
+
+def read_solution(problem, control: bool) -> tuple[np.ndarray | None, object]:
+    """(states, timed trajectory or None) of the problem's current solution."""
+    if control:
+        from ..planning.kinodynamic import path_arrays
+
+        if not problem.ss.haveSolutionPath():
+            return None, None
+        states, controls = path_arrays(problem.space, problem.ss.getSolutionPath(), problem.dt)
+        return states, problem.trajectory(states, controls)
+    pdef = problem.ss.getProblemDefinition()
+    if not pdef.hasSolution():
+        return None, None
+    path = pdef.getSolutionPath()
+    to_np = problem.space.to_numpy
+    return np.array([to_np(path.getState(i)) for i in range(path.getStateCount())]), None
+
+
+class PlannerExperiment:
+    """One Benchmark experiment: a scene view's problem, one group, some planner configurations."""
+
+    def __init__(self, problem, name: str, scene_name: str, view: str, group: str, planners: list[str], seed: int):
         from ompl import tools as ot
 
         from ..planning import registry
 
-        self.problem, self.objective, self.planners = problem, objective, planners
-        self.name = f"{scene_name}-{objective}"
+        self.problem, self.group, self.planners, self.view = problem, group, planners, view
+        self.name = name
+        self.control = group == CONTROL
         self.seed = int(seed)
         self.records: list[RunRecord] = []
         self._runs: dict[str, int] = {}
+        self._samplers: dict[str, ProgressSampler] = {}
         self._t0 = 0.0
         self.max_time = math.inf
         ss = problem.ss
@@ -88,12 +179,15 @@ class PlannerExperiment:
         ss.setOptimizationObjective(registry.make_objective(planners[0], problem.si, problem.space))
         self.bench = ot.Benchmark(ss, self.name)
         self.bench.addExperimentParameter("scene", "VARCHAR(128)", scene_name)
-        self.bench.addExperimentParameter("objective", "VARCHAR(32)", objective)
+        self.bench.addExperimentParameter("view", "VARCHAR(32)", view)
+        self.bench.addExperimentParameter("objective", "VARCHAR(32)", group)
         self._keep = []
         for name in planners:
-            planner = problem.make_planner(name, **({"seed": self.seed} if registry.load_config(name).is_ours else {}))
-            if registry.load_config(name).is_ours:
-                guard_solve(planner)
+            ours = registry.load_config(name).is_ours
+            planner = problem.make_planner(name, **({"seed": self.seed} if ours else {}))
+            if ours:
+                self._samplers[name] = ProgressSampler(planner)
+                guard_solve(planner, self._samplers[name])
             self._keep.append(planner)
             self.bench.addPlanner(planner)
         self.bench.setPreRunEvent(self._pre)
@@ -111,33 +205,40 @@ class PlannerExperiment:
         name = planner.getName()
         k = self._runs.get(name, 0)
         self._runs[name] = k + 1
-        pdef = self.problem.ss.getProblemDefinition()
-        states = None
-        if pdef.hasSolution():
-            path = pdef.getSolutionPath()
-            to_np = self.problem.space.to_numpy
-            states = np.array([to_np(path.getState(i)) for i in range(path.getStateCount())])
-        exact = bool(pdef.hasExactSolution())
-        first = None
-        if hasattr(planner, "progress"):
-            first = planner.progress().get("first_solution_time")
-        early = not exact and elapsed < 0.5 * self.max_time
-        if early:
+        states, traj = read_solution(self.problem, self.control)
+        exact = bool(self.problem.ss.getProblemDefinition().hasExactSolution())
+        rec = RunRecord(self.name, name, k, states is not None, exact, states, elapsed, None, view=self.view,
+                        ended_early=not exact and elapsed < 0.5 * self.max_time, trajectory=traj)
+        sampler = self._samplers.get(name)
+        if sampler is not None:
+            self._record_ours(planner, sampler, rec, elapsed)
+        if rec.ended_early:
             import resource
 
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
             log.warning("%s run %d stopped after %.3f s without an exact solution: the Benchmark's memory cap "
                         "(maxMem %.0f MB; peak RSS %.0f MB) was probably hit — stock planners with the Python "
                         "LQR objective grow the process by ~0.1-0.3 GB per 10 s run", name, k, elapsed, MAX_MEM_MB, rss)
-        self.records.append(RunRecord(self.name, name, k, states is not None, exact, states, elapsed, first,
-                                      ended_early=early))
+        self.records.append(rec)
+
+    @staticmethod
+    def _record_ours(planner, sampler: ProgressSampler, rec: RunRecord, elapsed: float) -> None:
+        if not sampler.rows or sampler.rows[-1]["time"] < elapsed - 1e-9:
+            sampler.sample(elapsed)           # the state at the end of the run
+        rec.ours, rec.progress = True, list(sampler.rows)
+        rec.first_solution_time = planner.progress().get("first_solution_time")
+        rec.final = {"best_cost": planner.best_cost, "iterations": planner.iterations}
+        rec.settings = {k: v for k, v in planner.parameters().items()}
+        if rec.exact and planner.best_node >= 0:
+            rec.trajectory = planner.solution_trajectory()
 
     def run(self, max_time: float, runs: int, log_path: Path) -> Path:
         from ompl import tools as ot
 
         self.max_time = float(max_time)
-        req = ot.Request(maxTime=float(max_time), maxMem=MAX_MEM_MB, runCount=int(runs), timeBetweenUpdates=0.05,
-                         displayProgress=False, saveConsoleOutput=False, simplify=False)
+        req = ot.Request(maxTime=float(max_time), maxMem=MAX_MEM_MB, runCount=int(runs),
+                         timeBetweenUpdates=UPDATE_PERIOD, displayProgress=False, saveConsoleOutput=False,
+                         simplify=False)
         try:
             self.bench.benchmark(req)
             with atomic_path(log_path) as tmp:
@@ -155,135 +256,16 @@ class PlannerExperiment:
         self.bench = None
 
 
-def group_by_objective(planners) -> dict[str, list[str]]:
-    from ..planning import registry
-
-    groups: dict[str, list[str]] = {}
-    for name in planners:
-        groups.setdefault(registry.load_config(name).objective, []).append(name)
-    return groups
-
-
-def build_database(db: Path, logs: list[Path]) -> Path:
-    """Planner Arena SQLite database from OMPL benchmark logs (written atomically)."""
-    from ompl.tools import computeViews, readBenchmarkLog
-
-    with atomic_path(db) as tmp:
-        tmp.unlink()                               # readBenchmarkLog creates the file
-        readBenchmarkLog(str(tmp), [str(p) for p in logs], False)
-        computeViews(str(tmp), False)
-    return db
-
-
-def _config_name(db_name: str) -> str:
-    """The DB stores planner names as "geometric_<name>"."""
-    return db_name[len("geometric_"):] if db_name.startswith("geometric_") else db_name
-
-
-def first_solution_times_from_db(db: Path) -> dict[tuple[str, str, int], float]:
-    """(experiment, planner, run index) -> time of the first finite ``best cost`` progress entry."""
-    out: dict[tuple[str, str, int], float] = {}
-    con = sqlite3.connect(str(db))
-    try:
-        cols = [r[1] for r in con.execute("PRAGMA table_info(progress)")]
-        if "best_cost" not in cols:
-            return out
-        rows = con.execute(
-            "SELECT experiments.name, plannerConfigs.name, runs.id, MIN(progress.time) FROM progress "
-            "JOIN runs ON progress.runid = runs.id JOIN experiments ON runs.experimentid = experiments.id "
-            "JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id "
-            "WHERE progress.best_cost IS NOT NULL AND progress.best_cost < 1e300 "
-            "GROUP BY runs.id ORDER BY runs.id").fetchall()
-    finally:
-        con.close()
-    counters: dict[tuple[str, str], int] = {}
-    for exp, planner, _, t in rows:
-        planner = _config_name(planner)
-        k = counters.get((exp, planner), 0)
-        counters[(exp, planner)] = k + 1
-        out[(exp, planner, k)] = float(t)
-    return out
-
-
-def progress_curves(db: Path, grid: np.ndarray) -> dict[tuple[str, str], tuple[np.ndarray, np.ndarray]]:
-    """(experiment, planner) -> (grid, median best cost over runs on the grid) from ``progress``."""
-    con = sqlite3.connect(str(db))
-    try:
-        cols = [r[1] for r in con.execute("PRAGMA table_info(progress)")]
-        if "best_cost" not in cols:
-            return {}
-        rows = con.execute(
-            "SELECT experiments.name, plannerConfigs.name, runs.id, progress.time, progress.best_cost FROM progress "
-            "JOIN runs ON progress.runid = runs.id JOIN experiments ON runs.experimentid = experiments.id "
-            "JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id ORDER BY runs.id, progress.time").fetchall()
-    finally:
-        con.close()
-    per_run: dict[tuple[str, str], dict[int, list]] = {}
-    for exp, planner, run, t, c in rows:
-        per_run.setdefault((exp, _config_name(planner)), {}).setdefault(run, []).append((t, c if c is not None else math.inf))
-    curves = {}
-    for (exp, planner), runs in per_run.items():
-        samples = []
-        for pts in runs.values():
-            t = np.array([p[0] for p in pts])
-            c = np.array([p[1] for p in pts], float)
-            idx = np.searchsorted(t, grid, side="right") - 1
-            samples.append(np.where(idx >= 0, c[np.clip(idx, 0, None)], np.inf))
-        curves[(exp, planner)] = (grid, np.median(np.array(samples), axis=0))
-    return curves
-
-
-def postprocess_records(problem, records: list[RunRecord], seed: int, smoother: str) -> None:
-    """Smooth + re-time every solved path (the same pipeline for every planner); fills ``post``."""
-    from ..planning.postprocess import PostprocessOptions, postprocess
-
-    for r in records:
-        if r.states is None or len(r.states) < 2:
-            continue
-        try:
-            out = postprocess(problem, r.states, rng=np.random.default_rng(seed + r.run),
-                              options=PostprocessOptions(smoother=smoother))
-            r.post = {k: v for k, v in out.summary().items() if k != "smoothing"}
-            r.post["smoothing_length_gain"] = out.smoothing.length_gain
-        except Exception as exc:  # noqa: BLE001 - one bad path must not lose the table
-            log.error("post-processing %s run %d failed: %s", r.planner, r.run, exc)
-            r.post = {"error": repr(exc)}
-
-
-def summarise(records: list[RunRecord], db_first: dict) -> dict:
-    """planner -> success rate, first-solution times, median re-timed LQR cost / effort, ..."""
-    table: dict[str, dict] = {}
-    for r in records:
-        first = r.first_solution_time
-        if first is None and r.solved:
-            first = db_first.get((r.experiment, r.planner, r.run), r.time)
-        row = table.setdefault(r.planner, {"experiment": r.experiment, "runs": 0, "exact": 0,
-                                           "first_solution_times": [], "lqr_cost": [], "control_effort": [],
-                                           "settling_time": [], "min_clearance": [], "smoothing_length_gain": []})
-        row["runs"] += 1
-        row["exact"] += int(r.exact)
-        row["ended_early"] = row.get("ended_early", 0) + int(r.ended_early)
-        row["first_solution_times"].append(first if (r.exact and first is not None) else math.inf)
-        for key in ("lqr_cost", "control_effort", "settling_time", "min_clearance", "smoothing_length_gain"):
-            if r.exact and key in r.post:
-                row[key].append(float(r.post[key]))
-    for row in table.values():
-        row["success_rate"] = row["exact"] / row["runs"] if row["runs"] else 0.0
-        for key in ("first_solution_times", "lqr_cost", "control_effort", "settling_time", "min_clearance",
-                    "smoothing_length_gain"):
-            vals = [v for v in row[key] if np.isfinite(v)]
-            row[f"median_{key}"] = float(np.median(vals)) if vals else None
-    return table
-
-
-def _run_experiment(spec, objective: str, names: list[str], seed: int, max_time: float, runs: int,
+def _run_experiment(spec, view: str, group: str, names: list[str], seed: int, max_time: float, runs: int,
                     log_path: Path) -> list[RunRecord]:
     """One Benchmark experiment on a freshly built problem; its records (paths included)."""
-    from ..planning.problem import PlanningProblem
-    from ..scene.scene import Scene
+    scene = load_scene(spec)
+    problem = planning_problem(scene, view)
+    if group == CONTROL:
+        from ..planning.kinodynamic import KinodynamicProblem
 
-    scene = Scene.load(spec)
-    exp = PlannerExperiment(PlanningProblem.from_scene(scene), scene.name, objective, names, seed)
+        problem = KinodynamicProblem(problem)
+    exp = PlannerExperiment(problem, experiment_name(scene.name, view, group), scene.name, view, group, names, seed)
     exp.run(max_time, runs, log_path)
     return exp.records
 
@@ -314,48 +296,64 @@ def run_isolated(*args) -> list[RunRecord]:
         status, payload = "error", "the benchmark child process died without a result"
     proc.join()
     if status != "ok":
-        raise OmplLqrError(f"benchmark experiment {args[1]} {args[2]} failed: {payload}")
+        raise OmplLqrError(f"benchmark experiment {args[1]} {args[2]} {args[3]} failed: {payload}")
     return payload
 
 
-def run_benchmark(scenes: list[str], planners: list[str], max_time: float, runs: int, out: Path, seed: int,
-                  smoother: str = "shortcut", isolate: bool = True) -> dict:
-    """The whole benchmark (module doc); returns {scene: summary table}; writes into ``out``.
-    ``isolate``: every planner configuration runs in its own child process (:func:`run_isolated`;
-    each starts from the same OMPL RNG state), logs ``<scene>-<objective>-<planner>.log``."""
-    from ..planning.problem import PlanningProblem
-    from ..scene.scene import Scene
+def run_scene(spec, planners, max_time: float, runs: int, out: Path, seed: int, views=VIEWS,
+              smoother: str = "shortcut", reference: str = "path", isolate: bool = True):
+    """All experiments of one scene (every view it has, every group), post-processed and written
+    into annotated logs: (scene name, records, logs, seconds)."""
+    t0 = time.perf_counter()
+    scene = load_scene(spec)
+    records: list[RunRecord] = []
+    logs: dict[Path, str] = {}     # log file -> the experiment it holds
+    for view in views_of(scene, views):
+        view_records: list[RunRecord] = []
+        for group, names in group_by_objective(planners).items():
+            for members in ([[n] for n in names] if isolate else [names]):
+                experiment = experiment_name(scene.name, view, group)
+                log_path = out / (experiment + (f"-{members[0]}" if isolate else "") + ".log")
+                args = (spec, view, group, members, seed, max_time, runs, log_path)
+                recs = run_isolated(*args) if isolate else _run_experiment(*args)
+                view_records.extend(recs)
+                logs[log_path] = experiment
+        postprocess_records(planning_problem(scene, view), scene.keepouts, view_records, seed, smoother, reference)
+        records.extend(view_records)
+    for path, experiment in logs.items():
+        annotate_log(path, [r for r in records if r.experiment == experiment])
+    return scene.name, records, list(logs), time.perf_counter() - t0
+
+
+def run_benchmark(scenes=BENCH_SCENES, planners=DEFAULT_PLANNERS, max_time: float = 10.0, runs: int = 20,
+                  out: Path = Path("runs/bench"), seed: int = 1, smoother: str = "shortcut", isolate: bool = True,
+                  views=VIEWS, reference: str = "path") -> dict:
+    """The whole benchmark (module doc); returns {scene: summary table}; writes into ``out``:
+    the annotated OMPL logs, ``benchmark.db``, ``<scene>_benchmark.png`` and ``summary.json``
+    (with the seconds each scene's table took)."""
     from ..viz.planning_plots import plot_benchmark
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    results: dict = {}
-    logs: list[Path] = []
-    per_scene: dict = {}
+    per_scene, logs, seconds = {}, [], {}
     for spec in scenes:
-        scene = Scene.load(spec)
-        records: list[RunRecord] = []
-        for objective, names in group_by_objective(planners).items():
-            groups = [[n] for n in names] if isolate else [names]
-            for group in groups:
-                stem = f"{scene.name}-{objective}" + (f"-{group[0]}" if isolate else "")
-                log_path = out / f"{stem}.log"
-                args = (spec, objective, group, seed, max_time, runs, log_path)
-                records.extend(run_isolated(*args) if isolate else _run_experiment(*args))
-                logs.append(log_path)
-        per_scene[scene.name] = (PlanningProblem.from_scene(scene), records)
+        name, records, scene_logs, took = run_scene(spec, planners, max_time, runs, out, seed, views, smoother,
+                                                    reference, isolate)
+        per_scene[name] = records
+        logs.extend(scene_logs)
+        seconds[name] = took
     db = build_database(out / "benchmark.db", logs)
     db_first = first_solution_times_from_db(db)
-    grid = np.linspace(0.0, max_time, 101)
-    curves = progress_curves(db, grid)
-    for name, (problem, records) in per_scene.items():
-        postprocess_records(problem, records, seed, smoother)
+    curves = progress_curves(db, np.linspace(0.0, max_time, 101))
+    results = {}
+    for name, records in per_scene.items():
         table = summarise(records, db_first)
         results[name] = table
-        mine = {planner: c for (exp, planner), c in curves.items() if exp.startswith(f"{name}-")}
-        plot_benchmark(table, mine, out / f"{name}_benchmark.png",
-                       title=f"{name}: {runs} run(s) x {max_time:g} s")
+        mine = {label: curves[(row["experiment"], row["planner"])] for label, row in table.items()
+                if (row["experiment"], row["planner"]) in curves}
+        plot_benchmark(table, mine, out / f"{name}_benchmark.png", title=f"{name}: {runs} run(s) x {max_time:g} s")
     write_json(out / "summary.json", {"scenes": results, "planners": list(planners), "time": max_time,
-                                      "runs": runs, "seed": seed, "smoother": smoother,
+                                      "runs": runs, "seed": seed, "smoother": smoother, "reference": reference,
+                                      "views": list(views), "seconds": seconds,
                                       "database": str(db), "logs": [str(p) for p in logs]})
     return results

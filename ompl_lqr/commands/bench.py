@@ -1,9 +1,12 @@
-"""Benchmark the planners (ompl.tools.Benchmark) on the shipped scenes; every solved path is smoothed
-and LQR re-timed the same way, and the table reports the re-timed LQR cost and control effort.
+"""Benchmark the planners (ompl.tools.Benchmark) on the benchmark scenes; every exact plan is
+smoothed, LQR re-timed from the true start state and flown-checked against the true (moving)
+keep-outs the same way, and the table reports success, first-solution time and the flown
+trajectory's LQR cost.
 
-Writes into --out: <scene>-<objective>.log (OMPL benchmark logs), benchmark.db (Planner Arena
-SQLite: open it at plannerarena.org or with ompl's plannerarena), <scene>_benchmark.png (success
-rate, time to first solution, cost over time) and summary.json (the per-planner table).
+Writes into --out: <experiment>[-<planner>].log (OMPL benchmark logs, with the flown figures as
+run attributes and LQR-RRT*'s progress rows), benchmark.db (Planner Arena SQLite: open it with the
+`plannerarena` package or at plannerarena.org), <scene>_benchmark.png and summary.json (the
+per-planner tables and the seconds each scene took).
 """
 from __future__ import annotations
 
@@ -12,35 +15,49 @@ from pathlib import Path
 
 def add_arguments(parser) -> None:
     from ..bench.planners import DEFAULT_PLANNERS
+    from ..bench.scenes import BENCH_SCENES, VIEWS
 
-    parser.add_argument("--scenes", nargs="+", default=["printer_to_site"],
-                        help="scene names or YAML files (default printer_to_site)")
+    parser.add_argument("--scenes", nargs="+", default=list(BENCH_SCENES),
+                        help=f"scene names or YAML files (default: {' '.join(BENCH_SCENES)})")
     parser.add_argument("--planners", nargs="+", default=list(DEFAULT_PLANNERS),
                         help=f"planner configurations (default: {' '.join(DEFAULT_PLANNERS)})")
     parser.add_argument("--time", type=float, default=10.0, help="time per run [s] (default 10)")
-    parser.add_argument("--runs", type=int, default=20, help="runs per planner (default 20)")
+    parser.add_argument("--runs", type=int, default=20, help="runs (seeds) per planner (default 20)")
+    parser.add_argument("--views", nargs="+", default=list(VIEWS), choices=VIEWS,
+                        help="how moving keep-outs are given to the planners: motion (as they are; frozen at "
+                             "t = 0 for a time-unaware problem), swept (their sweep as static keep-outs)")
     parser.add_argument("--out", default="runs/bench", help="output directory (default runs/bench)")
     parser.add_argument("--smoother", default="shortcut", choices=("shortcut", "ompl", "lqr", "none"),
                         help="post-processing smoother applied to every planner's path")
+    parser.add_argument("--reference", default="path", choices=("path", "trajectory"),
+                        help="re-time the smoothed path (default) or follow the planner's own timed "
+                             "trajectory where it has one (LQR-RRT*, control planners)")
 
 
-def format_table(results: dict) -> str:
+def _cell(row: dict, key: str, fmt: str = "{:.3g}") -> str:
+    v = row.get(key)
+    return fmt.format(v) if v is not None else "-"
+
+
+def format_table(results: dict, seconds: dict | None = None) -> str:
     lines = []
     for scene, table in results.items():
-        lines.append(f"{scene}:")
-        lines.append(f"  {'planner':18s} {'success':>8s} {'t_first[s]':>10s} {'LQR cost':>10s} {'effort':>9s} "
-                     f"{'settle[s]':>9s} {'clear[m]':>8s}")
+        took = f" ({seconds[scene]:.0f} s)" if seconds and scene in seconds else ""
+        lines.append(f"{scene}{took}:")
+        lines.append(f"  {'planner':24s} {'exact':>6s} {'flown':>6s} {'collide':>7s} {'t_first[s]':>10s} "
+                     f"{'LQR cost':>9s} {'/stock':>6s} {'effort':>8s} {'settle[s]':>9s} {'clear[m]':>8s}")
         for name, row in table.items():
-            def f(key, fmt="{:.3g}"):
-                v = row.get(f"median_{key}")
-                return fmt.format(v) if v is not None else "-"
-            lines.append(f"  {name:18s} {row['success_rate']:8.2f} {f('first_solution_times'):>10s} "
-                         f"{f('lqr_cost'):>10s} {f('control_effort'):>9s} {f('settling_time'):>9s} "
-                         f"{f('min_clearance', '{:.3f}'):>8s}")
+            lines.append(f"  {name:24s} {row['success_rate']:6.2f} {row['flown_success_rate']:6.2f} "
+                         f"{row['flown_collisions']:7d} {_cell(row, 'median_first_solution_times'):>10s} "
+                         f"{_cell(row, 'median_lqr_cost'):>9s} {_cell(row, 'cost_to_best_stock', '{:.3f}'):>6s} "
+                         f"{_cell(row, 'median_control_effort'):>8s} {_cell(row, 'median_settling_time'):>9s} "
+                         f"{_cell(row, 'median_flown_min_clearance', '{:.3f}'):>8s}")
     return "\n".join(lines)
 
 
 def run(args) -> int:
+    import json
+
     from ..bench.planners import run_benchmark
     from ..errors import InputError
 
@@ -49,7 +66,8 @@ def run(args) -> int:
     if not args.time > 0:
         raise InputError("--time", args.time, "must be positive")
     results = run_benchmark(args.scenes, args.planners, args.time, args.runs, Path(args.out), args.seed,
-                            args.smoother)
-    print(format_table(results))
+                            args.smoother, views=args.views, reference=args.reference)
+    seconds = json.loads((Path(args.out) / "summary.json").read_text()).get("seconds")
+    print(format_table(results, seconds))
     print(f"-> {args.out}/ (benchmark.db, logs, plots, summary.json)")
     return 0

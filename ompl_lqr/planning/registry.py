@@ -1,6 +1,7 @@
 """Named planner configurations: one YAML file per name in ``planners/`` (see planners/README.md).
 
-A file holds ``name`` (= the file stem), ``planner`` (``LQRRRTstar`` or ``og.<OMPL class>``),
+A file holds ``name`` (= the file stem), ``planner`` (``LQRRRTstar``, ``og.<OMPL class>`` or, for
+the kinodynamic problem of :mod:`.kinodynamic`, ``oc.<OMPL control planner>``),
 ``objective`` (``lqr`` | ``path_length``), ``description``, ``params`` (for OMPL classes each key
 ``some_name`` calls ``setSomeName(value)``; for ours the planner rows of
 :data:`~.parameters.PARAMETERS`) and, for ours, an optional ``space`` section (the space rows: dt,
@@ -40,6 +41,11 @@ class PlannerConfig:
     def is_ours(self) -> bool:
         return self.planner == OURS
 
+    @property
+    def is_control(self) -> bool:
+        """An OMPL control planner (``oc.``): it plans on a control SpaceInformation (.kinodynamic)."""
+        return self.planner.startswith("oc.")
+
 
 def _dir(directory) -> Path:
     return Path(directory) if directory is not None else resources.planners_dir()
@@ -70,13 +76,11 @@ def parse_config(path: Path) -> PlannerConfig:
     if name != Path(path).stem:
         raise InputError(f"{path.name}: name", name, f"must equal the file name {Path(path).stem!r}")
     planner = doc.get("planner")
-    if not isinstance(planner, str) or not (planner == OURS or planner.startswith("og.")):
-        raise InputError(f"{path.name}: planner", planner, f"must be {OURS!r} or 'og.<OMPL planner class>'")
-    if planner.startswith("og."):
-        from ompl import geometric as og
-
-        if not hasattr(og, planner[3:]):
-            raise InputError(f"{path.name}: planner", planner, "no such class in ompl.geometric")
+    if not isinstance(planner, str) or not (planner == OURS or planner[:3] in ("og.", "oc.")):
+        raise InputError(f"{path.name}: planner", planner,
+                         f"must be {OURS!r}, 'og.<OMPL planner class>' or 'oc.<OMPL control planner class>'")
+    if planner != OURS and not hasattr(_ompl_module(planner), planner[3:]):
+        raise InputError(f"{path.name}: planner", planner, f"no such class in {_ompl_module(planner).__name__}")
     objective = doc.get("objective", "lqr")
     if objective not in OBJECTIVES:
         raise InputError(f"{path.name}: objective", objective, f"must be one of {OBJECTIVES}")
@@ -98,6 +102,13 @@ def _check_section(file: str, key: str, section: str, values: dict, owner: str) 
         parameters.check(section, values, owner)
     except InputError as exc:
         raise type(exc)(f"{file}: {key}.{exc.field}", exc.value, exc.reason) from None
+
+
+def _ompl_module(planner: str):
+    from ompl import control as oc
+    from ompl import geometric as og
+
+    return oc if planner.startswith("oc.") else og
 
 
 def _camel(key: str) -> str:
@@ -122,9 +133,11 @@ def make_planner(name, si, space, checker=None, directory=None, **overrides):
         except InputError as exc:
             raise type(exc)(f"{cfg.name}: {exc.field}", exc.value, exc.reason) from None
     params = {**cfg.params, **overrides}
-    from ompl import geometric as og
-
-    planner = getattr(og, cfg.planner[3:])(si)
+    module = _ompl_module(cfg.planner)
+    if cfg.is_control and not isinstance(si, module.SpaceInformation):
+        raise InputError("planner", cfg.name, f"{cfg.planner} plans in control space: use "
+                         "ompl_lqr.planning.kinodynamic.KinodynamicProblem (a control SpaceInformation)")
+    planner = getattr(module, cfg.planner[3:])(si)
     planner.setName(cfg.name)
     for key, value in params.items():
         setter = getattr(planner, _camel(key), None)
