@@ -176,3 +176,22 @@ def test_summarise_counts_runs_stopped_early_and_compares_to_stock():
     table = summarise(recs, {})
     assert table["a"]["ended_early"] == 1 and table["a"]["success_rate"] == 0.5
     assert table["b"]["best_stock"] == "a+swept" and table["b"]["cost_to_best_stock"] == pytest.approx(2.0)
+
+
+def test_plans_are_flown_from_the_true_moving_start():
+    from ompl_lqr.bench.flown import postprocess_records, true_start_path
+    from ompl_lqr.bench.scenes import load_scene, planning_problem
+
+    scene = load_scene("moving_start")
+    pr = planning_problem(scene)
+    result = pr.solve("rrtconnect", time=1.0)
+    assert result.exact
+    rec = RunRecord("e", "rrtconnect", 0, True, True, result.states, 1.0, None)
+    postprocess_records(pr, scene.keepouts, [rec], seed=1, smoother="shortcut")
+    x0 = rec.flown.x[0]
+    np.testing.assert_array_equal(pr.space.project(x0), pr.start)          # velocity 0.18 m/s included
+    assert np.linalg.norm(pr.space.project(x0)[6:9]) == pytest.approx(0.18)
+    assert rec.post["flown_collision"] == (rec.post["flown_min_clearance"] < 0)
+    # a path that does not begin at the true start gets it prepended
+    moved = true_start_path(pr, result.states[1:])
+    np.testing.assert_array_equal(moved[0], pr.start)

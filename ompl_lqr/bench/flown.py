@@ -40,7 +40,7 @@ def true_start_path(problem, states: np.ndarray) -> np.ndarray:
 def postprocess_records(problem, keepouts, records, seed: int, smoother: str, reference: str = "path") -> None:
     """Post-process every exact run of ``records`` on ``problem`` (the planner's view of the scene:
     its checker guides the shortcuts) and fly-check it against ``keepouts`` (the true ones); fills
-    ``record.post``."""
+    ``record.post`` and ``record.flown`` (the re-timed closed loop, full robot state)."""
     from ..planning.postprocess import PostprocessOptions, postprocess
 
     options = PostprocessOptions(smoother=smoother, reference=reference)
@@ -59,7 +59,7 @@ def postprocess_records(problem, keepouts, records, seed: int, smoother: str, re
         clearance = flown_clearance(out.retiming.trajectory, keepouts)
         post.update(flown_min_clearance=clearance, flown_collision=bool(clearance < 0.0),
                     flown_success=bool(out.retiming.reached and clearance >= 0.0))
-        r.post = post
+        r.post, r.flown = post, out.retiming.trajectory
 
 
 def run_attributes(record) -> dict:

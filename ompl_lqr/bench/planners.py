@@ -63,6 +63,7 @@ class RunRecord:
     progress: list | None = None  # LQR-RRT*: sampled progress rows (dicts of flown.PROGRESS_COLUMNS)
     final: dict = field(default_factory=dict)     # LQR-RRT*: best_cost, iterations at the end
     settings: dict = field(default_factory=dict)  # LQR-RRT*: its parameters (Planner Arena settings)
+    flown: object = None          # the flown (re-timed) trajectory, after post-processing
 
 
 class ProgressSampler:

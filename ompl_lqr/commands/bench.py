@@ -6,7 +6,7 @@ trajectory's LQR cost.
 Writes into --out: <experiment>[-<planner>].log (OMPL benchmark logs, with the flown figures as
 run attributes and LQR-RRT*'s progress rows), benchmark.db (Planner Arena SQLite: open it with the
 `plannerarena` package or at plannerarena.org), <scene>_benchmark.png and summary.json (the
-per-planner tables and the seconds each scene took).
+per-planner tables and the seconds each scene took; summary.md: the same as Markdown).
 """
 from __future__ import annotations
 
@@ -55,6 +55,28 @@ def format_table(results: dict, seconds: dict | None = None) -> str:
     return "\n".join(lines)
 
 
+MARKDOWN_COLUMNS = ("planner", "exact", "flown success", "flown collisions", "t_first median [s]",
+                    "flown LQR cost median", "/ best stock", "effort [N^2 s]", "settling [s]", "flown min clearance [m]")
+
+
+def format_markdown(results: dict, seconds: dict | None = None) -> str:
+    """The tables as Markdown (written to summary.md: what docs/benchmarks.md quotes)."""
+    out = []
+    for scene, table in results.items():
+        took = f" ({seconds[scene]:.0f} s)" if seconds and scene in seconds else ""
+        out += [f"**{scene}**{took}", "", "| " + " | ".join(MARKDOWN_COLUMNS) + " |",
+                "|" + "---|" * len(MARKDOWN_COLUMNS)]
+        for name, row in table.items():
+            n = row["runs"]
+            cells = [name, f"{row['exact']}/{n}", f"{row['flown_success']}/{n}", str(row["flown_collisions"]),
+                     _cell(row, "median_first_solution_times"), _cell(row, "median_lqr_cost", "{:.2f}"),
+                     _cell(row, "cost_to_best_stock", "{:.3f}"), _cell(row, "median_control_effort", "{:.2f}"),
+                     _cell(row, "median_settling_time", "{:.1f}"), _cell(row, "median_flown_min_clearance", "{:.3f}")]
+            out.append("| " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
 def run(args) -> int:
     import json
 
@@ -68,6 +90,7 @@ def run(args) -> int:
     results = run_benchmark(args.scenes, args.planners, args.time, args.runs, Path(args.out), args.seed,
                             args.smoother, views=args.views, reference=args.reference)
     seconds = json.loads((Path(args.out) / "summary.json").read_text()).get("seconds")
+    (Path(args.out) / "summary.md").write_text(format_markdown(results, seconds))
     print(format_table(results, seconds))
     print(f"-> {args.out}/ (benchmark.db, logs, plots, summary.json)")
     return 0
