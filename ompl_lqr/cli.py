@@ -17,7 +17,7 @@ COMMANDS = [
     ("assemble", "assemble", "the main job: the paper's on-orbit assembly mission (plan, smooth, re-time, fly every leg)"),
     ("plan", "plan", "plan a scene's leg, smooth it by shortcutting, re-time it with LQR"),
     ("track", "track", "fly a timed trajectory on the simulated robot with lqr / ltv-mpc / nmpc"),
-    ("bench", "bench", "OMPL Benchmark of the planners on the shipped scenes, Planner Arena database"),
+    ("bench", "bench", "OMPL Benchmark of the planners on the benchmark scenes (plans flown and checked), Planner Arena database"),
     ("bench-mpc", "bench_mpc", "time every tracking controller on one closed-loop run past 5 keep-outs"),
     ("demo", "demo", "a quick check: the robot model's summary and an LQR about hover"),
 ]

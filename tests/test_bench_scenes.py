@@ -28,7 +28,7 @@ def test_moving_start_flies_at_the_keep_out():
 
 def test_frozen_and_swept_views():
     scene = load_scene("crossing")
-    assert views_of(scene, ("motion", "swept")) == ["motion", "swept"]
+    assert views_of(scene, ("motion", "frozen", "swept")) == ["motion", "frozen", "swept"]
     assert views_of(load_scene("printer_to_site"), ("motion", "swept")) == ["motion"]
     ells = scene.keepouts.ellipsoids
     frozen = frozen_ellipsoids(ells)
@@ -52,6 +52,9 @@ def test_frozen_and_swept_views():
 def test_planning_problem_views_of_a_moving_scene():
     scene = load_scene("crossing")
     motion, swept = planning_problem(scene, "motion"), planning_problem(scene, "swept")
+    frozen = planning_problem(scene, "frozen")
+    np.testing.assert_array_equal(frozen.checker.keepouts.ellipsoids.centers, scene.keepouts.ellipsoids.centers_at(0.0)[0])
+    assert not frozen.checker.keepouts.ellipsoids.has_motion
     on_route = np.array([[1.5, 0.0, 0.0]])
     assert swept.checker.points_free(on_route).sum() == 0      # the sweep covers the route
     assert len(swept.checker.keepouts.ellipsoids) > len(scene.keepouts.ellipsoids)

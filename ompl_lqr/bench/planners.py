@@ -31,7 +31,7 @@ from ..atomic import atomic_path, write_json
 from ..errors import OmplLqrError
 from .database import build_database, first_solution_times_from_db, progress_curves
 from .flown import annotate_log, postprocess_records
-from .scenes import BENCH_SCENES, VIEWS, load_scene, planning_problem, views_of
+from .scenes import BENCH_SCENES, DEFAULT_VIEWS, load_scene, planning_problem, views_of
 from .summary import summarise
 
 log = logging.getLogger(__name__)
@@ -301,7 +301,7 @@ def run_isolated(*args) -> list[RunRecord]:
     return payload
 
 
-def run_scene(spec, planners, max_time: float, runs: int, out: Path, seed: int, views=VIEWS,
+def run_scene(spec, planners, max_time: float, runs: int, out: Path, seed: int, views=DEFAULT_VIEWS,
               smoother: str = "shortcut", reference: str = "path", isolate: bool = True):
     """All experiments of one scene (every view it has, every group), post-processed and written
     into annotated logs: (scene name, records, logs, seconds)."""
@@ -328,7 +328,7 @@ def run_scene(spec, planners, max_time: float, runs: int, out: Path, seed: int, 
 
 def run_benchmark(scenes=BENCH_SCENES, planners=DEFAULT_PLANNERS, max_time: float = 10.0, runs: int = 20,
                   out: Path = Path("runs/bench"), seed: int = 1, smoother: str = "shortcut", isolate: bool = True,
-                  views=VIEWS, reference: str = "path") -> dict:
+                  views=DEFAULT_VIEWS, reference: str = "path") -> dict:
     """The whole benchmark (module doc); returns {scene: summary table}; writes into ``out``:
     the annotated OMPL logs, ``benchmark.db``, ``<scene>_benchmark.png`` and ``summary.json``
     (with the seconds each scene's table took)."""

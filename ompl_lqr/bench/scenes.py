@@ -12,6 +12,8 @@ Views (:data:`VIEWS`) of a scene with moving keep-outs, each a separate named va
   motion; a planning problem that cannot take moving keep-outs (``PlanningProblem.from_scene``
   before i9-time's time-aware checks) gets them frozen where they are at t = 0: the stock planners'
   "ignores motion" case.
+* ``frozen``: the keep-outs frozen where they are at t = 0, for every planner (what a
+  time-unaware planner assumes), explicitly.
 * ``swept``: every moving ellipsoid replaced by static copies along its path over its schedule
   (:func:`swept_keepouts`: a conservative time-unaware representation, "plans around the sweep").
 
@@ -35,7 +37,8 @@ from ..scene.keepouts import KeepOuts
 log = logging.getLogger(__name__)
 
 BENCH_SCENES = ("printer_to_site", "moving_start", "crossing", "drifting_part", "narrow_passage")
-VIEWS = ("motion", "swept")
+VIEWS = ("motion", "frozen", "swept")
+DEFAULT_VIEWS = ("motion", "swept")   # "frozen" is "motion" until planning problems take moving keep-outs
 
 
 def provisional_scene_file(name: str) -> Path:
@@ -90,8 +93,8 @@ def swept_ellipsoids(ells: EllipsoidSet, horizon: float | None = None, spacing: 
 
 
 def static_keepouts(keepouts: KeepOuts, view: str, horizon: float | None = None) -> KeepOuts:
-    """``keepouts`` without motion: frozen at t = 0 (view ``motion`` for a time-unaware problem)
-    or swept (view ``swept``)."""
+    """``keepouts`` without motion: frozen at t = 0 (views ``frozen``, and ``motion`` for a
+    time-unaware problem) or swept (view ``swept``)."""
     if view not in VIEWS:
         raise InputError("view", view, f"must be one of {VIEWS}")
     ells = keepouts.ellipsoids

@@ -15,7 +15,7 @@ from pathlib import Path
 
 def add_arguments(parser) -> None:
     from ..bench.planners import DEFAULT_PLANNERS
-    from ..bench.scenes import BENCH_SCENES, VIEWS
+    from ..bench.scenes import BENCH_SCENES, DEFAULT_VIEWS, VIEWS
 
     parser.add_argument("--scenes", nargs="+", default=list(BENCH_SCENES),
                         help=f"scene names or YAML files (default: {' '.join(BENCH_SCENES)})")
@@ -23,9 +23,10 @@ def add_arguments(parser) -> None:
                         help=f"planner configurations (default: {' '.join(DEFAULT_PLANNERS)})")
     parser.add_argument("--time", type=float, default=10.0, help="time per run [s] (default 10)")
     parser.add_argument("--runs", type=int, default=20, help="runs (seeds) per planner (default 20)")
-    parser.add_argument("--views", nargs="+", default=list(VIEWS), choices=VIEWS,
+    parser.add_argument("--views", nargs="+", default=list(DEFAULT_VIEWS), choices=VIEWS,
                         help="how moving keep-outs are given to the planners: motion (as they are; frozen at "
-                             "t = 0 for a time-unaware problem), swept (their sweep as static keep-outs)")
+                             "t = 0 for a time-unaware problem), frozen (at t = 0, for every planner), swept "
+                             "(their sweep as static keep-outs); default: motion swept")
     parser.add_argument("--out", default="runs/bench", help="output directory (default runs/bench)")
     parser.add_argument("--smoother", default="shortcut", choices=("shortcut", "ompl", "lqr", "none"),
                         help="post-processing smoother applied to every planner's path")
