@@ -1,12 +1,13 @@
 """Named planner configurations: one YAML file per name in ``planners/`` (see planners/README.md).
 
-A file holds ``name`` (= the file stem), ``planner`` (``LQRRRTstar`` or ``og.<OMPL class>``),
-``objective`` (``lqr`` | ``path_length``), ``description``, ``params`` (for OMPL classes the
-parameters OMPL declares for the class, by their declared names, checked against the declared
-ranges by :mod:`.ompl_params`; for ours the planner rows of :data:`~.parameters.PARAMETERS`) and,
-for ours, an optional ``space`` section (the space rows: dt, steer_steps, Q, R, ...) the
-configuration plans with. Everything is checked when the file is read; overrides given to
-:func:`make_planner` go to the planner or the space by the table, and are checked the same way.
+A file holds ``name`` (= the file stem), ``planner`` (``LQRRRTstar``, ``og.<OMPL class>`` or, for
+the kinodynamic problem of :mod:`.kinodynamic`, ``oc.<OMPL control planner>``), ``objective``
+(``lqr`` | ``path_length``), ``description``, ``params`` (for OMPL classes the parameters OMPL
+declares for the class, by their declared names, checked against the declared ranges by
+:mod:`.ompl_params`; for ours the planner rows of :data:`~.parameters.PARAMETERS`) and, for ours,
+an optional ``space`` section (the space rows: dt, steer_steps, Q, R, ...) the configuration plans
+with. Everything is checked when the file is read; overrides given to :func:`make_planner` go to the
+planner or the space by the table, and are checked the same way.
 
 ``make_planner(name, si, space)`` builds the planner, ``make_objective(name, si, space)`` its
 objective, ``list_planners()`` the known names; the CLI, the benchmark and Python use the same files.
@@ -41,6 +42,11 @@ class PlannerConfig:
     def is_ours(self) -> bool:
         return self.planner == OURS
 
+    @property
+    def is_control(self) -> bool:
+        """An OMPL control planner (``oc.``): it plans on a control SpaceInformation (.kinodynamic)."""
+        return self.planner.startswith("oc.")
+
 
 def _dir(directory) -> Path:
     return Path(directory) if directory is not None else resources.planners_dir()
@@ -71,13 +77,11 @@ def parse_config(path: Path) -> PlannerConfig:
     if name != Path(path).stem:
         raise InputError(f"{path.name}: name", name, f"must equal the file name {Path(path).stem!r}")
     planner = doc.get("planner")
-    if not isinstance(planner, str) or not (planner == OURS or planner.startswith("og.")):
-        raise InputError(f"{path.name}: planner", planner, f"must be {OURS!r} or 'og.<OMPL planner class>'")
-    if planner.startswith("og."):
-        from ompl import geometric as og
-
-        if not isinstance(getattr(og, planner[3:], None), type):
-            raise InputError(f"{path.name}: planner", planner, "no such class in ompl.geometric")
+    if not isinstance(planner, str) or not (planner == OURS or planner[:3] in ("og.", "oc.")):
+        raise InputError(f"{path.name}: planner", planner,
+                         f"must be {OURS!r}, 'og.<OMPL planner class>' or 'oc.<OMPL control planner class>'")
+    if planner != OURS and not isinstance(getattr(_ompl_module(planner), planner[3:], None), type):
+        raise InputError(f"{path.name}: planner", planner, f"no such class in {_ompl_module(planner).__name__}")
     objective = doc.get("objective", "lqr")
     if objective not in OBJECTIVES:
         raise InputError(f"{path.name}: objective", objective, f"must be one of {OBJECTIVES}")
@@ -92,7 +96,7 @@ def parse_config(path: Path) -> PlannerConfig:
         _check_section(path.name, "params", "planner", params, "an LQR-RRT* parameter")
         _check_section(path.name, "space", "space", space, "an LQRSpace setting")
     else:
-        ompl_params.check(planner[3:], params, f"{path.name}: params")
+        ompl_params.check(planner[3:], params, f"{path.name}: params", module=planner[:2])
     return PlannerConfig(name, planner, objective, str(doc.get("description", "")), dict(params), dict(space), Path(path))
 
 
@@ -101,6 +105,13 @@ def _check_section(file: str, key: str, section: str, values: dict, owner: str) 
         parameters.check(section, values, owner)
     except InputError as exc:
         raise type(exc)(f"{file}: {key}.{exc.field}", exc.value, exc.reason) from None
+
+
+def _ompl_module(planner: str):
+    from ompl import control as oc
+    from ompl import geometric as og
+
+    return oc if planner.startswith("oc.") else og
 
 
 def make_planner(name, si, space, checker=None, directory=None, **overrides):
@@ -120,10 +131,13 @@ def make_planner(name, si, space, checker=None, directory=None, **overrides):
             return LQRRRTstar(si, plan_space, checker, name=cfg.name, **{**cfg.params, **extra_params})
         except InputError as exc:
             raise type(exc)(f"{cfg.name}: {exc.field}", exc.value, exc.reason) from None
-    settings = ompl_params.check(cfg.planner[3:], {**cfg.params, **overrides}, f"{cfg.name}: params")
-    from ompl import geometric as og
-
-    planner = getattr(og, cfg.planner[3:])(si)
+    module = _ompl_module(cfg.planner)
+    settings = ompl_params.check(cfg.planner[3:], {**cfg.params, **overrides}, f"{cfg.name}: params",
+                                 module=cfg.planner[:2])
+    if cfg.is_control and not isinstance(si, module.SpaceInformation):
+        raise InputError("planner", cfg.name, f"{cfg.planner} plans in control space: use "
+                         "ompl_lqr.planning.kinodynamic.KinodynamicProblem (a control SpaceInformation)")
+    planner = getattr(module, cfg.planner[3:])(si)
     planner.setName(cfg.name)
     for key, (setter, value) in settings.items():
         try:
