@@ -119,3 +119,17 @@ def test_range_strings_parse():
     assert ompl_params.parse_suggestion("0.:.05:1.") == (0.0, 1.0, False)
     assert ompl_params.parse_suggestion("8:1000") == (8.0, 1000.0, True)
     assert ompl_params.parse_suggestion("10:10:100000") == (10.0, 100000.0, True)
+
+
+def test_control_planners_are_checked_against_their_own_declarations():
+    """oc.RRT declares goal_bias and intermediate_states (control/planners/rrt/src/RRT.cpp): names from
+    the installed OMPL, setters bound; a geometric-only name is refused for the control class."""
+    from ompl_lqr.planning.ompl_params import CONTROL_DECLARATIONS, check, declared
+
+    assert set(CONTROL_DECLARATIONS["RRT"]) <= set(declared("RRT", module="oc"))
+    ok = check("RRT", {"goal_bias": 0.1, "intermediate_states": True}, "p", module="oc")
+    assert ok == {"goal_bias": ("setGoalBias", 0.1), "intermediate_states": ("setIntermediateStates", True)}
+    with pytest.raises(InputError, match="oc.RRT declares no such parameter"):
+        check("RRT", {"range": 1.0}, "p", module="oc")
+    with pytest.raises(InputError, match=r"p\.goal_bias"):
+        check("RRT", {"goal_bias": 1.5}, "p", module="oc")
