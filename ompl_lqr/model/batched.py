@@ -15,6 +15,8 @@ it needs ``f_batch(X (m, n), U (m, nu)) -> (m, n)``. :func:`batched_dynamics` gi
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .rotations import rotation_entries
@@ -106,28 +108,46 @@ class LockedArmBase:
         self.M = np.triu(M) + np.triu(M, 1).T
         self.Minv = np.linalg.inv(self.M)
         self.joints = np.array(q[7:])
+        self._lists = (self.M.tolist(), self.Minv.tolist())   # indexed [i][j] per component
 
     def f_batch(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
         # Written per component on (m,) columns: numpy's cross/einsum/solve cost more than the
         # arithmetic at these sizes.
         X = np.asarray(X, float)
-        cr, sr = np.cos(X[:, 3]), np.sin(X[:, 3])
-        cp, sp = np.cos(X[:, 4]), np.sin(X[:, 4])
-        cy, sy = np.cos(X[:, 5]), np.sin(X[:, 5])
+        U = np.asarray(U, float)
+        rates = self._rates(tuple(X[:, i] for i in range(12)), tuple(U[:, i] for i in range(6)),
+                            np.cos, np.sin, *self._lists)
+        out = np.empty_like(X)
+        out[:, 0:6] = X[:, 6:12]
+        for i, r in enumerate(rates):
+            out[:, 6 + i] = r
+        return out
+
+    def f(self, x, u) -> np.ndarray:
+        """One state: the same component formulas on Python floats (a flight steps one state at a
+        time, where numpy's per-call cost would dominate)."""
+        xs = [float(v) for v in np.asarray(x, float).reshape(12)]
+        us = [float(v) for v in np.asarray(u, float).reshape(6)]
+        return np.array(xs[6:] + list(self._rates(xs, us, math.cos, math.sin, *self._lists)))
+
+    @staticmethod
+    def _rates(x, u, cos, sin, M, Minv) -> tuple:
+        """The 6 second-order rates (p_ddot, Euler accelerations) from the state and input components
+        (arrays of rows or floats alike; ``M``/``Minv`` as nested lists)."""
+        cr, sr = cos(x[3]), sin(x[3])
+        cp, sp = cos(x[4]), sin(x[4])
+        cy, sy = cos(x[5]), sin(x[5])
         R = rotation_entries(cr, sr, cp, sp, cy, sy)
-        pd = (X[:, 6], X[:, 7], X[:, 8])
-        rd, ptd, yd = X[:, 9], X[:, 10], X[:, 11]
+        pd = (x[6], x[7], x[8])
+        rd, ptd, yd = x[9], x[10], x[11]
         vl = tuple(R[0][i] * pd[0] + R[1][i] * pd[1] + R[2][i] * pd[2] for i in range(3))  # R' p_dot
         w = (rd - sp * yd, cr * ptd + sr * cp * yd, -sr * ptd + cr * cp * yd)             # E eta_dot
         v = vl + w
-        M = self.M
-        h = tuple(sum(M[i, j] * v[j] for j in range(6) if M[i, j] != 0.0) for i in range(6))
+        h = tuple(sum(M[i][j] * v[j] for j in range(6) if M[i][j] != 0.0) for i in range(6))
         hl, ha = h[:3], h[3:]
         wxhl, vxhl, wxha = _cross(w, hl), _cross(vl, hl), _cross(w, ha)
-        U = np.asarray(U, float)
-        rhs = [U[:, i] - wxhl[i] for i in range(3)] + [U[:, 3 + i] - vxhl[i] - wxha[i] for i in range(3)]
-        Mi = self.Minv
-        a = tuple(sum(Mi[i, j] * rhs[j] for j in range(6)) for i in range(6))
+        rhs = [u[i] - wxhl[i] for i in range(3)] + [u[3 + i] - vxhl[i] - wxha[i] for i in range(3)]
+        a = tuple(sum(Minv[i][j] * rhs[j] for j in range(6)) for i in range(6))
         wxv = _cross(w, vl)
         acc = tuple(a[i] + wxv[i] for i in range(3))
         # E_dot eta_dot (E_dot = dE/droll roll_dot + dE/dpitch pitch_dot)
@@ -136,17 +156,12 @@ class LockedArmBase:
         e2 = rd * (-cr * ptd - sr * cp * yd) - ptd * cr * sp * yd
         b0, b1, b2 = a[3] - e0, a[4] - e1, a[5] - e2
         tp = sp / cp
-        out = np.empty_like(X)
-        out[:, 0:6] = X[:, 6:12]
-        for i in range(3):
-            out[:, 6 + i] = R[i][0] * acc[0] + R[i][1] * acc[1] + R[i][2] * acc[2]
-        out[:, 9] = b0 + sr * tp * b1 + cr * tp * b2          # E^-1 in closed form
-        out[:, 10] = cr * b1 - sr * b2
-        out[:, 11] = (sr * b1 + cr * b2) / cp
-        return out
-
-    def f(self, x, u) -> np.ndarray:
-        return self.f_batch(np.asarray(x, float)[None], np.asarray(u, float)[None])[0]
+        return (R[0][0] * acc[0] + R[0][1] * acc[1] + R[0][2] * acc[2],
+                R[1][0] * acc[0] + R[1][1] * acc[1] + R[1][2] * acc[2],
+                R[2][0] * acc[0] + R[2][1] * acc[1] + R[2][2] * acc[2],
+                b0 + sr * tp * b1 + cr * tp * b2,          # E^-1 in closed form
+                cr * b1 - sr * b2,
+                (sr * b1 + cr * b2) / cp)
 
     def jacobians(self, x, u, eps: float = 1e-6):
         """Central differences, all 2 (n + m) perturbations in one batched call."""

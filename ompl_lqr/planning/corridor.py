@@ -70,13 +70,15 @@ class Corridor:
 
 def find_corridor(points_free: PointsFree, segments_free: SegmentsFree, start, goal, low, high, *,
                   rng: np.random.Generator, max_iterations: int = 4000, step: float = 0.4,
-                  shortcuts: int = 100, bridge: float = 0.5, bridge_length: float = 0.3) -> Corridor | None:
+                  shortcuts: int = 100, bridge: float = 0.5, bridge_length: float = 0.3,
+                  stop: Callable[[], bool] | None = None) -> Corridor | None:
     """A collision-free polyline from ``start`` to ``goal`` (positions) inside the box [low, high], or
     None when ``max_iterations`` of bidirectional RRT-Connect do not connect them (module doc).
     ``step``: the extension length [m]; ``shortcuts``: random shortcut attempts on the result;
     ``bridge``: the share of iterations that aim at a bridge-test sample (Hsu et al. 2003: the free
     midpoint of two nearby points that are both in collision, i.e. a point in a narrow passage)
-    with bridges of ``bridge_length`` [m] (standard deviation per axis)."""
+    with bridges of ``bridge_length`` [m] (standard deviation per axis); ``stop()`` (e.g. the
+    planner's termination condition) ends the search early, returning None."""
     start, goal = as_array(start, "start", (3,)), as_array(goal, "goal", (3,))
     low, high = as_array(low, "low", (3,)), as_array(high, "high", (3,))
     if not (step > 0 and np.isfinite(step)):
@@ -87,6 +89,8 @@ def find_corridor(points_free: PointsFree, segments_free: SegmentsFree, start, g
         return Corridor(np.stack([start, goal]), 0)
     trees = [_Tree(start), _Tree(goal)]
     for it in range(1, int(max_iterations) + 1):
+        if stop is not None and stop():
+            return None
         a, b = trees[(it + 1) % 2], trees[it % 2]
         q = _bridge_sample(points_free, low, high, rng, bridge_length) if rng.random() < bridge else None
         q = rng.uniform(low, high) if q is None else q

@@ -16,6 +16,7 @@ import numpy as np
 from ..lqr import dlqr
 from ..model.batched import AffineBatch
 from ..model.discretize import series_discretization
+from .linear_steer import SteerForms
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,7 @@ class LinearEntry:
     KPhi: np.ndarray
     M: np.ndarray
     G: np.ndarray      # G[k] = sum_{j<k} A_cl^j: response to a constant drift per step
+    forms: SteerForms  # the steer's quadratic forms (:mod:`.linear_steer`)
 
 
 class LQRCache:
@@ -100,7 +102,8 @@ class LQRCache:
         KPhi = np.einsum("ij,kjl->kil", sol.K, Phi[:N])
         M = np.einsum("kji,jl,klm->kim", Phi, sol.S, Phi)
         G = np.concatenate([np.zeros((1, nx, nx)), np.cumsum(Phi[:N], axis=0)])
-        self.entries.append(LinearEntry(x_op.copy(), Ad, Bd, sol.K, sol.S, Phi, KPhi, M, G))
+        forms = SteerForms.build(Phi, G, sol.K, sol.S, sp.Q, sp.R, Ad, x_op)
+        self.entries.append(LinearEntry(x_op.copy(), Ad, Bd, sol.K, sol.S, Phi, KPhi, M, G, forms))
         self._entry_index[key] = len(self.entries) - 1
         self.linearizations += 1
         return len(self.entries) - 1

@@ -140,6 +140,15 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("interpolated_attitude", "float", 0.5, _HELP_TURN, low=0.0, high=1.0),
     Parameter("max_attitude_step", "float", None, "rad: the largest turn of one extension (the linear edge "
               "model holds for small turns)", low=0.0, open_low=True, none="no cap"),
+    Parameter("corridor_bias", "float", 0.0, "share of samples drawn near the centred corridor (planning/guide.py; "
+              "0 with corridor_seed false: no corridor is searched)", low=0.0, high=1.0),
+    Parameter("corridor_seed", "bool", False, "seed the tree with a chain of rest-to-rest LQR steers along the "
+              "centred corridor (a first solution through narrow passages)"),
+    Parameter("corridor_step", "float", 0.25, "m: waypoint spacing of the centred corridor", low=0.0,
+              open_low=True),
+    Parameter("corridor_spread", "float", None, "m: standard deviation of corridor samples", low=0.0,
+              open_low=True, none="half the local clearance"),
+    Parameter("corridor_iterations", "int", 4000, "RRT-Connect iterations of the corridor search", low=1),
     Parameter("dt", "float", 0.1, "s: RK4 step and LQR discretisation", section="space", low=0.0, open_low=True),
     Parameter("steer_steps", "int", 30, "step budget of one extension", section="space", low=1),
     Parameter("Q", "weights", None, "LQR weights on the planned states", section="space", none="identity"),

@@ -27,7 +27,7 @@ from ompl import base as ob
 
 from ..errors import OmplLqrError
 from ..trajectory import Trajectory
-from . import parameters, solution, steering
+from . import guide, parameters, solution, steering
 from .goal import GoalTarget
 from .sampling import Turn
 from .space import LQRSpace
@@ -86,6 +86,8 @@ class LQRRRTstar(ob.Planner):
         self._keep_states: list = []   # OMPL states referenced by reported paths / planner data
         self._goal_x = None
         self._turn = None              # a sampling.Turn when the start and goal attitudes differ
+        self._guide = None             # a guide.Guide (corridor guidance) once searched
+        self._guide_searched = False
         self.rng = np.random.default_rng(self.seed)
 
     def clear(self) -> None:
@@ -119,8 +121,10 @@ class LQRRRTstar(ob.Planner):
         if self._goal_x is not None and self.rng.random() < self.goal_bias:
             return self._goal_x.copy()
         x = self.rng.uniform(*self._box)
-        if self._turn is not None and self.rng.random() < self.interpolated_attitude:
-            idx = self.space.attitude_indices
+        idx = self.space.attitude_indices
+        if self._guide is not None and self.rng.random() < self.corridor_bias:   # near the corridor (.guide)
+            self._guide.place(x, self.rng, self.attitude_band, self._box[0][idx], self._box[1][idx])
+        elif self._turn is not None and self.rng.random() < self.interpolated_attitude:
             x[idx] = self._turn.attitude(x, self.checker.position_indices, self.attitude_band, self.rng,
                                          self.space.low[idx], self.space.high[idx])
         if not self.sample_rates:  # rest targets: equilibria, so an LQR steer can reach them
@@ -234,15 +238,20 @@ class LQRRRTstar(ob.Planner):
             return 0
         cand = cand[np.argsort(-gain[gain > 0])[: self.max_candidates]]
         m = cand.size
-        locs = [self.space.local(x) for x in self.nodes.X[cand]]
-        out = self.space.steer_many(np.repeat(x_new[None], m, 0), self.nodes.X[cand], locs, self.space.connect_budget)
+        sp = self.space
+        if sp.steer_model == "linear":   # each node's LQR entry is stored in the tree
+            out = sp.steer_linear(np.repeat(x_new[None], m, 0), self.nodes.X[cand], self.nodes.entry[cand], sp.connect_budget)
+        else:
+            locs = [sp.local(x) for x in self.nodes.X[cand]]
+            out = sp.steer_many(np.repeat(x_new[None], m, 0), self.nodes.X[cand], locs, sp.connect_budget)
         new_cost = c_new + out.cost
         better = out.feasible() & (new_cost < self.nodes.cost[cand])
         if not better.any():
             return 0
-        better &= self.collision_free(out.states)
+        rows = np.flatnonzero(better)
+        rows = rows[self.collision_free(out.trajectories(rows))]   # only these rows are materialised
         count = 0
-        for k in np.flatnonzero(better):
+        for k in rows:
             j = int(cand[k])
             if new_cost[k] >= self.nodes.cost[j]:
                 continue
@@ -371,6 +380,11 @@ class LQRRRTstar(ob.Planner):
         # turns beyond the band: a share of the samples follows the interpolated attitude (.sampling)
         self._turn = Turn.between(self.nodes.X[0], self._goal_x, self.space.attitude_indices,
                                   self.checker.position_indices, self.attitude_band, self.interpolated_attitude)
+        if not self._guide_searched and (self.corridor_bias > 0 or self.corridor_seed):
+            self._guide_searched = True       # once per tree: the corridor search and the seeded chain
+            self._guide = guide.build_guide(self, stop=ptc)
+            if self._guide is not None and self.corridor_seed:
+                guide.seed_tree(self, self._guide)
         reported = self.best_cost
         while not ptc():
             self.iterate()

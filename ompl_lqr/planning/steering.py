@@ -1,7 +1,8 @@
 """LQR steering on an :class:`~.space.LQRSpace`: the engines LQR-RRT*'s extend and connections use.
 
-* :func:`steer_linear`: many steers on the LINEAR closed loop about each target, one einsum over
-  the precomputed closed-loop powers of the target's :class:`~.local_lqr.LinearEntry` (the hot path).
+* :func:`steer_linear`: many steers on the LINEAR closed loop about each target, from the
+  precomputed quadratic forms of the target's :class:`~.local_lqr.LinearEntry` (the hot path,
+  :mod:`.linear_steer`).
 * :func:`steer_nonlinear`: many closed-loop rollouts u = clip(K (x - target)) on the nonlinear RK4
   model in one vectorised loop, each stopped when it reaches its target or diverges.
 * :func:`steer_many` picks one by the space's ``steer_model``; :func:`steer` is one steer.
@@ -17,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
 from ..model.discretize import rk4_step
 from ..validation import as_array
+from . import linear_steer
 from .local_lqr import LocalLQR
 
 
@@ -43,6 +44,10 @@ class SteerBatch:
         """(states (n+1, d), controls (n, nu)) of rollout ``i``."""
         n = int(self.steps[i])
         return self.states[i, : n + 1], self.controls[i, :n]
+
+    def trajectories(self, rows) -> np.ndarray:
+        """(r, N+1, d) the full state rows of ``rows``."""
+        return self.states[np.asarray(rows, dtype=np.int64)]
 
 
 @dataclass
@@ -133,53 +138,16 @@ def _roll(space, X, T, K, S, N, states, controls, steps, cost, reached, active, 
 
 
 # ---------------------------------------------------------------------------- the linear closed loop
-def steer_linear(space, X0, targets, entries, max_steps: int | None = None) -> SteerBatch:
-    """m steers on the LINEAR closed loop about each target in one einsum: with dx = x - target,
-    u = K dx and the model linearised at the operating point x_op (at rest),
-    dx_{k+1} = A_cl dx_k + g, g = (A - I)(target - x_op) (nonzero when the target moves), so
-    dx_k = A_cl^k dx_0 + G_k g. entries[i] is the :class:`~.local_lqr.LinearEntry` id of target i
-    (one id for all). A steer reaches its target at the first k with V_k <= reach_tolerance V_0
-    (end state := target; only rest targets can be reached); cost = the stage-cost sum over the
-    taken steps (= V_0 - V_k for a rest target); ``within_limits``: every input inside limits."""
-    nx = space.nx
-    X = np.array(X0, float, ndmin=2)
-    T = np.asarray(targets, float).reshape(X.shape)
-    m = X.shape[0]
-    N = space.steer_steps if max_steps is None else int(max_steps)
-    ids = np.broadcast_to(np.asarray(entries, int), (m,))
-    dx0 = X - T
-    if np.all(ids == ids[0]):
-        ent = space.entry(int(ids[0]))
-        if ent.Phi.shape[0] <= N:
-            raise InputError("max_steps", N, f"exceeds the precomputed horizon {ent.Phi.shape[0] - 1}")
-        g = (T - ent.x_op) @ (ent.A - np.eye(nx)).T       # drift of a target that moves
-        # (k, d, d) @ (d, m) -> (k, d, m): plain matmuls (BLAS), not multi-operand einsum
-        dX = (np.matmul(ent.Phi[: N + 1], dx0.T) + np.matmul(ent.G[: N + 1], g.T)).transpose(2, 0, 1)
-        K = np.broadcast_to(ent.K, (m,) + ent.K.shape)
-        S = np.broadcast_to(ent.S, (m,) + ent.S.shape)
-    else:
-        ents = [space.entry(int(i)) for i in ids]
-        g = np.stack([(T[j] - e.x_op) @ (e.A - np.eye(nx)).T for j, e in enumerate(ents)])
-        dX = (np.matmul(np.stack([e.Phi[: N + 1] for e in ents]), dx0[:, None, :, None])
-              + np.matmul(np.stack([e.G[: N + 1] for e in ents]), g[:, None, :, None]))[..., 0]
-        K = np.stack([e.K for e in ents])
-        S = np.stack([e.S for e in ents])
-    U = np.matmul(dX[:, :N], np.swapaxes(K, 1, 2))
-    V = 0.5 * (np.matmul(dX, S) * dX).sum(axis=2)
-    tol = space.reach_tolerance * np.maximum(V[:, 0], 1e-12)
-    hit = V <= tol[:, None]
-    reached = hit.any(axis=1)
-    steps = np.where(reached, np.argmax(hit, axis=1), N)
-    k = np.arange(N + 1)
-    after = k[None, :] >= steps[:, None]                      # (m, N+1): at/after the end
-    end = np.where(reached[:, None], 0.0, dX[np.arange(m), steps])
-    dX = np.where(after[:, :, None], end[:, None, :], dX)
-    U = np.where(after[:, :N, None], 0.0, U)
-    within = np.all((U >= space.u_low) & (U <= space.u_high), axis=(1, 2))
-    live = ~after[:, :N]
-    cost = 0.5 * (((dX[:, :N] @ space.Q) * dX[:, :N]).sum(axis=2) + ((U @ space.R) * U).sum(axis=2))
-    cost = np.where(live, cost, 0.0).sum(axis=1)
-    return SteerBatch(T[:, None, :] + dX, U, steps, cost, reached, within)
+def steer_linear(space, X0, targets, entries, max_steps: int | None = None):
+    """m steers on the LINEAR closed loop about each target: with dx = x - target, u = K dx and the
+    model linearised at the operating point x_op (at rest), dx_{k+1} = A_cl dx_k + g,
+    g = (A - I)(target - x_op) (nonzero when the target moves), so dx_k = A_cl^k dx_0 + G_k g.
+    entries[i] is the :class:`~.local_lqr.LinearEntry` id of target i (one id for all). A steer
+    reaches its target at the first k with V_k <= reach_tolerance V_0 (end state := target; only
+    rest targets can be reached); cost = the stage-cost sum over the taken steps (= V_0 - V_k for
+    a rest target); ``within_limits``: every input inside limits. Evaluated from precomputed
+    quadratic forms, states materialised only when asked (:mod:`.linear_steer`)."""
+    return linear_steer.steer_linear(space, X0, targets, entries, max_steps)
 
 
 # ---------------------------------------------------------------------------- dispatch and flights
@@ -207,18 +175,20 @@ def steer(space, x_from, x_to, max_steps: int | None = None) -> Steer:
 def track_nonlinear(space, x0, targets, steps) -> tuple[np.ndarray, np.ndarray]:
     """Fly a chain of edges on the nonlinear RK4 model: edge j runs u = clip(K_j (x - t_j)) for
     steps[j] steps (K_j of target t_j). Returns (states (sum+1, d), controls (sum, nu)); a flight
-    that diverges (:func:`diverging`) stops there, so it returns fewer states than sum + 1."""
-    x = np.asarray(x0, float)[None].copy()
-    xs, us = [x[0].copy()], []
+    that diverges (:func:`diverging`) stops there, so it returns fewer states than sum + 1. One
+    state at a time through the dynamics' single-state ``f`` (no per-row batching overhead)."""
+    x = np.asarray(x0, float).copy()
+    xs, us = [x], []
+    f = space.dynamics.f
     for t, n in zip(np.asarray(targets, float), steps):
         K = space.local(t).K
         for _ in range(int(n)):
-            if diverging(space, x)[0]:
+            if diverging(space, x[None])[0]:
                 return np.array(xs), np.array(us).reshape(-1, space.nu)
-            u = np.clip((x - t) @ K.T, space.u_low, space.u_high)
-            x = rk4(space, x, u)
-            xs.append(x[0].copy())
-            us.append(u[0])
+            u = np.clip(K @ (x - t), space.u_low, space.u_high)
+            x = rk4_step(f, x, u, space.dt)
+            xs.append(x)
+            us.append(u)
     return np.array(xs), np.array(us).reshape(-1, space.nu)
 
 

@@ -31,7 +31,7 @@ class Tree:
         self.edges: list = []          # per node: (states (k+1, d), controls (k, nu)) from its parent
         self.children: list = []
         self.n = 0
-        self._metric_rows: dict = {}   # entry -> (X S rows, X'SX, rows filled) for metric_to_all
+        self._metric_rows: dict = {}   # entry -> (X'SX per node, rows filled) for metric_to_all
 
     @property
     def capacity(self) -> int:
@@ -78,24 +78,23 @@ class Tree:
 
     def metric_to_all(self, x, local, space) -> np.ndarray:
         """(n,) V_x(node) for every node, ``local`` the LQR about x. With a shared (cached) S,
-        expanded as 1/2 X'SX - x'S X + 1/2 x'Sx with Y = X S and X'SX kept per cache entry and
-        extended only by the nodes added since: one (n, d) mat-vec instead of an (n, d, d) product."""
+        expanded as 1/2 X'SX - X (S x) + 1/2 x'Sx with X'SX kept per cache entry and extended only
+        by the nodes added since: one (n, d) mat-vec over the node array every entry shares (hot in
+        the cache) instead of an (n, d, d) product or a per-entry copy of X S."""
         n = self.n
         if not space.is_entry(local) or space.metric == "sample":  # per-sample S, or an LQR of another space
             return space.cost_to_go(self.X[:n], x, local)
-        Y, q, done = self._metric_rows.get(local.entry, (None, None, 0))
-        if Y is None or Y.shape[0] < n:
-            cap = self.capacity
-            Y2, q2 = np.empty((cap, self.d)), np.empty(cap)
-            if Y is not None:
-                Y2[:done], q2[:done] = Y[:done], q[:done]
-            Y, q = Y2, q2
+        q, done = self._metric_rows.get(local.entry, (None, 0))
+        if q is None or q.shape[0] < n:
+            q2 = np.empty(self.capacity)
+            if q is not None:
+                q2[:done] = q[:done]
+            q = q2
         if done < n:
-            Y[done:n] = self.X[done:n] @ local.S
-            q[done:n] = np.einsum("ni,ni->n", Y[done:n], self.X[done:n])
-        self._metric_rows[local.entry] = (Y, q, n)
-        x = np.asarray(x, float)
-        return 0.5 * q[:n] - Y[:n] @ x + 0.5 * (x @ local.S @ x)
+            q[done:n] = np.einsum("ni,ni->n", self.X[done:n] @ local.S, self.X[done:n])
+        self._metric_rows[local.entry] = (q, n)
+        b = local.S @ np.asarray(x, float)
+        return 0.5 * q[:n] - self.X[:n] @ b + 0.5 * (x @ b)
 
     def path(self, i: int) -> list[int]:
         """Node indices root -> i."""

@@ -23,6 +23,7 @@ from ompl import base as ob
 from ..validation import as_array
 from ..errors import InputError
 from ..scene.clearance import points_clearance, points_free, sampling_step, segment_samples, smallest_length
+from .point_test import compile_point_test
 
 
 class PositionChecker:
@@ -58,6 +59,7 @@ class PositionChecker:
         self.resolution = float(resolution)
         self.smallest = smallest
         self.point_checks = 0
+        self._point_test = compile_point_test(keepouts)   # static ellipsoids/boxes: one compiled test
 
     # ------------------------------------------------------------------ points
     def positions(self, X) -> np.ndarray:
@@ -73,7 +75,10 @@ class PositionChecker:
         ok = self._inside(P)
         self.point_checks += P.shape[0]
         if self.keepouts is not None and ok.any():
-            ok[ok] = points_free(self.keepouts, P[ok])
+            test = self._point_test or (lambda Q: points_free(self.keepouts, Q))
+            if ok.all():
+                return test(P)
+            ok[ok] = test(P[ok])
         return ok
 
     def states_free(self, X) -> np.ndarray:
@@ -108,19 +113,29 @@ class PositionChecker:
 
     def first_collision(self, states) -> np.ndarray:
         """For trajectories (m, N+1, d) (or one (N+1, d)): per trajectory the index of the first
-        segment k (states k -> k+1) that collides, N if none; a colliding start gives -1."""
+        segment k (states k -> k+1) that collides, N if none; a colliding start gives -1.
+        Each state is tested once; segments longer than ``resolution`` also at interior points
+        (the same fractions for all, as :meth:`segments_free`), only where both ends are free."""
         X = np.asarray(states, float)
         single = X.ndim == 2
         X = X[None] if single else X
         m, n1 = X.shape[:2]
         P = self.positions(X)
-        start_ok = self.points_free(P[:, 0])
+        ok = self.points_free(P.reshape(-1, 3)).reshape(m, n1)
         if n1 == 1:
-            out = np.where(start_ok, 0, -1)
-        else:
-            seg = self.segments_free(P[:, :-1].reshape(-1, 3), P[:, 1:].reshape(-1, 3)).reshape(m, n1 - 1)
-            first = np.where(seg.all(axis=1), n1 - 1, np.argmin(seg, axis=1))
-            out = np.where(start_ok, first, -1)
+            out = np.where(ok[:, 0], 0, -1)
+            return out[0] if single else out
+        seg = ok[:, :-1] & ok[:, 1:]
+        if seg.any():
+            A = P[:, :-1][seg]
+            D = P[:, 1:][seg] - A
+            pieces = int(math.ceil(float(np.sqrt((D * D).sum(axis=1)).max()) / self.resolution))
+            if pieces > 1:   # interior samples of the segments whose ends are free
+                s = np.linspace(0.0, 1.0, pieces + 1)[1:-1]
+                inner = A[:, None, :] + D[:, None, :] * s[None, :, None]
+                seg[seg] = self.points_free(inner.reshape(-1, 3)).reshape(A.shape[0], -1).all(axis=1)
+        first = np.where(seg.all(axis=1), n1 - 1, np.argmin(seg, axis=1))
+        out = np.where(ok[:, 0], first, -1)
         return out[0] if single else out
 
     def trajectories_free(self, states) -> np.ndarray:
