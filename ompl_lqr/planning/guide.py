@@ -10,7 +10,8 @@ corridor (:func:`~.corridor.find_corridor`: seeded RRT-Connect + shortcuts) and 
   (capped, so points already clear stay put; a move that makes a segment collide is undone);
 * **seeds the tree** along it (:func:`seed_tree`, ``corridor_seed``): a chain of rest-to-rest LQR
   steers from the root through the waypoints to the goal, every edge feasible (reached, inside the
-  input limits) and collision-checked like any other edge, halving a step that fails. The chain
+  input limits) and collision-checked like any other edge, also flown on the nonlinear model, each
+  step as far along the corridor as works (halving one that fails). The chain
   gives a first exact solution at the cost of ~one steer per waypoint; RRT* then improves it;
 * **samples near it** (:meth:`Guide.place`, a share ``corridor_bias`` of the samples): a point
   uniform along the centred polyline plus a Gaussian of standard deviation ``corridor_spread`` (null:
@@ -35,6 +36,7 @@ OFFSET_RADII = (0.02, 0.04, 0.07, 0.1, 0.15, 0.2, 0.3)   # m: candidate moves ac
 OFFSET_ANGLES = 8
 SPREAD_LIMITS = (0.01, 0.5)  # m: bounds on the clearance-based sampling spread
 MAX_HALVINGS = 6             # chain steps halved at most this often in a row
+JUMPS = (16, 8, 4, 2, 1)     # waypoints a chain step tries to skip ahead, farthest first
 
 
 @dataclass(frozen=True)
@@ -168,25 +170,30 @@ def _least_aligned(t: np.ndarray) -> np.ndarray:
 
 def seed_tree(planner, guide: Guide) -> int:
     """Chain rest-to-rest LQR steers from the root through the guide's waypoints (the last one the
-    goal state itself); every edge reached, inside the input limits and collision-free. A failing
-    step is retried towards its midpoint (halved at most MAX_HALVINGS times), at most MAX_HALVINGS
-    partial steps per waypoint; the chain stops where that fails. Returns the number of nodes added."""
+    goal state itself); every edge reached, inside the input limits, collision-free, and collision-free
+    when flown on the nonlinear model from where the flight of the chain so far ends (so the chain's
+    solution passes the solution flight check). Each step goes to the farthest of the next JUMPS
+    waypoints it can (fewer, longer edges where the corridor is open), turning at most
+    ``max_attitude_step``; when not even the next one works, the step is retried towards its midpoint
+    (halved at most MAX_HALVINGS times), at most MAX_HALVINGS partial steps per waypoint; the chain
+    stops where that fails. Returns the number of nodes added."""
     sp, nodes = planner.space, planner.nodes
     targets = _waypoint_states(planner, guide)
     i, k, partial, added = 0, 0, 0, 0
+    flown = nodes.X[0].copy()
     while k < len(targets):
+        (j, flown_j), k_next = _farthest_step(planner, i, flown, targets, k)
         target, tries = targets[k], 0
-        j = _chain_step(planner, i, target)
         while j < 0 and tries < MAX_HALVINGS:
             target = 0.5 * (nodes.X[i] + target)
             target[sp.rate_indices] = 0.0
             tries += 1
-            j = _chain_step(planner, i, target)
+            j, flown_j = _chain_step(planner, i, flown, target)
         if j < 0:
             break
-        i, added = j, added + 1
+        i, flown, added = j, flown_j, added + 1
         if tries == 0:
-            k, partial = k + 1, 0
+            k, partial = k_next, 0
         else:
             partial += 1
             if partial > MAX_HALVINGS:
@@ -194,6 +201,25 @@ def seed_tree(planner, guide: Guide) -> int:
     if not nodes.at_goal[i] and planner.connect_goal:
         planner.connect_to_goal(i)
     return added
+
+
+def _farthest_step(planner, i: int, flown, targets: list, k: int):
+    """((new node, flown end state), next waypoint index) of the farthest feasible step from node i
+    among waypoints k + JUMPS - 1, ..., k + 1, k; ((-1, None), k) when none works."""
+    sp = planner.space
+    att = sp.attitude_indices
+    for jump in JUMPS:
+        m = min(k + jump, len(targets)) - 1
+        if m < k or (jump > 1 and m == k):
+            continue
+        t = targets[m]
+        if jump > 1 and planner.max_attitude_step is not None and att.size and \
+                np.max(np.abs(t[att] - planner.nodes.X[i][att])) > planner.max_attitude_step:
+            continue
+        step = _chain_step(planner, i, flown, t)
+        if step[0] >= 0:
+            return step, m + 1
+    return (-1, None), k
 
 
 def _waypoint_states(planner, guide: Guide) -> list[np.ndarray]:
@@ -212,19 +238,36 @@ def _waypoint_states(planner, guide: Guide) -> list[np.ndarray]:
     return out
 
 
-def _chain_step(planner, i: int, target: np.ndarray) -> int:
-    """Add node ``target`` under node i through a feasible, collision-free LQR steer; -1 if none."""
+def _flight_end(planner, x_flown, target, steps: int):
+    """With linear steering and ``verify_nonlinear``: the end of the edge flown on the nonlinear
+    model (its own controller, the same steps) from ``x_flown``, or None when that flight collides
+    or diverges; ``x_flown`` itself when nothing is flown."""
+    if not planner.verify_nonlinear or planner.space.steer_model != "linear":
+        return x_flown
+    flown, _ = planner.space.track_nonlinear(x_flown, target[None], [steps])
+    if flown.shape[0] != steps + 1 or not planner.checker.trajectories_free(flown[None])[0]:
+        return None
+    return flown[-1]
+
+
+def _chain_step(planner, i: int, x_flown, target: np.ndarray):
+    """(node, flown end) of node ``target`` added under node i through a feasible LQR steer that is
+    collision-free, also flown on the nonlinear model from ``x_flown`` (:func:`_flight_end`);
+    (-1, None) if there is none."""
     sp, nodes = planner.space, planner.nodes
     try:
         loc = sp.local(target)
     except OmplLqrError:
-        return -1
+        return -1, None
     out = sp.steer_many(nodes.X[i][None], target[None], loc, sp.connect_budget)
     if not out.feasible()[0]:
-        return -1
+        return -1, None
     xs, us = out.trajectory(0)
     if not planner.collision_free(xs[None])[0]:
-        return -1
+        return -1, None
+    end = _flight_end(planner, x_flown, target, xs.shape[0] - 1)
+    if end is None:
+        return -1, None
     j = nodes.add(target.copy(), i, nodes.cost[i] + float(out.cost[0]), loc, (xs.copy(), us.copy()))
     planner._check_goal(j)
-    return j
+    return j, end
