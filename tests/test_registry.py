@@ -5,7 +5,7 @@ from ompl_lqr.errors import InputError
 from ompl_lqr.planning import registry
 from ompl_lqr.planning.planner import LQRRRTstar
 
-NAMES = ["bitstar", "informed_rrtstar", "lqr_rrtstar", "rrtconnect", "rrtstar", "rrtstar_lqr"]
+NAMES = ["bitstar", "informed_rrtstar", "lqr_rrtstar", "lqr_rrtstar_guided", "rrtconnect", "rrtstar", "rrtstar_lqr"]
 
 
 def test_every_shipped_config_loads_and_builds():

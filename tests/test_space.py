@@ -36,6 +36,17 @@ def test_locked_arm_model_matches_pinocchio_reduced_model(astrobee, rng):
     np.testing.assert_allclose(F, ref, atol=1e-10)
 
 
+def test_locked_arm_single_state_equals_the_batch(astrobee, rng):
+    """f (one state, Python floats: the flights) and f_batch (rows of arrays) are the same formulas."""
+    fm = LockedArmBase(astrobee, joints=[0.3, -0.2])
+    X = rng.normal(size=(20, 12))
+    X[:, 3:6] = rng.uniform(-1.2, 1.2, (20, 3))
+    U = rng.normal(size=(20, 6))
+    F = fm.f_batch(X, U)
+    for x, u, fx in zip(X, U, F):
+        np.testing.assert_allclose(fm.f(x, u), fx, rtol=1e-13, atol=1e-13)
+
+
 def test_locked_arm_at_rest_agrees_with_full_robot(astrobee, rng):
     """With zero velocities the full model's base acceleration under a force with joint torques
     that hold the arm still equals the locked model's (checked via the mass matrix)."""
