@@ -109,8 +109,12 @@ def _bridge_sample(points_free: PointsFree, low, high, rng: np.random.Generator,
     a = rng.uniform(low, high, size=(tries, 3))
     b = a + rng.normal(0.0, length, size=(tries, 3))
     m = 0.5 * (a + b)
-    inside = np.all((b >= low) & (b <= high), axis=1)     # outside the box is not "in collision"
-    ok = inside & ~points_free(a) & ~points_free(b) & points_free(m)
+    ok = np.all((b >= low) & (b <= high), axis=1)         # outside the box is not "in collision"
+    for test, want in ((a, False), (b, False), (m, True)):  # each test only where the others hold
+        idx = np.flatnonzero(ok)
+        if idx.size == 0:
+            return None
+        ok[idx] = points_free(test[idx]) == want
     return m[int(np.argmax(ok))] if ok.any() else None
 
 
@@ -144,6 +148,9 @@ class _Tree:
         if L == 0:
             return None
         reach = min(L, step)
+        end = self.X[i] + (reach / L) * d
+        if segments_free(self.X[i][None], end[None])[0]:   # the whole step is free (the usual case)
+            return self.add(end, i)
         fractions = np.linspace(0.1, 1.0, 10)
         ends = self.X[i] + np.outer(fractions * (reach / L), d)
         ok = segments_free(np.repeat(self.X[i][None], len(ends), 0), ends)

@@ -176,12 +176,35 @@ def steer_linear(space, X0, targets, entries, max_steps: int | None = None) -> L
     ids = np.broadcast_to(np.asarray(entries, np.int64), (m,))
     out = LinearSteer(space, T, X - T, ids, N)
     first = int(ids[0])
-    if np.all(ids == first):
+    if m > 1 and np.all(ids == first):
         _evaluate(space, out, slice(None), first)
-    else:   # the rewire: each near node has its own LQR; one pass per entry
-        for e in np.unique(ids):
-            _evaluate(space, out, np.flatnonzero(ids == e), int(e))
+    else:   # one steer (extension, goal), or the rewire's rows with each near node's own LQR
+        for r in range(m):
+            _evaluate_row(space, out, r, int(ids[r]))
     return out
+
+
+def _evaluate_row(space, out: LinearSteer, r: int, e: int) -> None:
+    """:func:`_evaluate` for one row: the same arithmetic without the batch bookkeeping."""
+    ent = space.entry(e)
+    N = out._N
+    if ent.Phi.shape[0] <= N:
+        raise InputError("max_steps", N, f"exceeds the precomputed horizon {ent.Phi.shape[0] - 1}")
+    forms = ent.forms
+    g = (out._T[r] - forms.x_op) @ forms.drift
+    if g.any():
+        out._g[r] = g
+        z, Vp, Wp = np.concatenate((out._dx0[r], g)), forms.V, forms.W
+    else:
+        z, Vp, Wp = out._dx0[r], forms.V0, forms.W0
+    i, j, _ = _packing(z.shape[0])
+    zz = z[i] * z[j]
+    V2 = Vp[: N + 1] @ zz
+    hit = V2 <= space.reach_tolerance * max(V2[0], 2e-12)
+    k = int(hit.argmax())
+    steps = k if hit[k] else N
+    out.steps[r], out.reached[r] = steps, bool(hit[k])
+    out.cost[r] = 0.5 * float(Wp[steps] @ zz)
 
 
 def _evaluate(space, out: LinearSteer, rows, e: int) -> None:

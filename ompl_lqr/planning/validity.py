@@ -60,6 +60,7 @@ class PositionChecker:
         self.smallest = smallest
         self.point_checks = 0
         self._point_test = compile_point_test(keepouts)   # static ellipsoids/boxes: one compiled test
+        self._open_box = not (np.isfinite(self.low).all() and np.isfinite(self.high).all())
 
     # ------------------------------------------------------------------ points
     def positions(self, X) -> np.ndarray:
@@ -73,13 +74,18 @@ class PositionChecker:
         """(N,) True where positions (N, 3) are inside the workspace and clear of every keep-out."""
         P = np.asarray(P, float).reshape(-1, 3)
         ok = self._inside(P)
-        self.point_checks += P.shape[0]
-        if self.keepouts is not None and ok.any():
-            test = self._point_test or (lambda Q: points_free(self.keepouts, Q))
-            if ok.all():
-                return test(P)
-            ok[ok] = test(P[ok])
+        if ok.all():
+            return self._clear(P)
+        if ok.any():
+            ok[ok] = self._clear(P[ok])
         return ok
+
+    def _clear(self, P) -> np.ndarray:
+        """(N,) the keep-out test of positions known to be inside the workspace."""
+        self.point_checks += P.shape[0]
+        if self.keepouts is None:
+            return np.ones(P.shape[0], bool)
+        return self._point_test(P) if self._point_test is not None else points_free(self.keepouts, P)
 
     def states_free(self, X) -> np.ndarray:
         X = np.atleast_2d(np.asarray(X, float))
@@ -99,12 +105,15 @@ class PositionChecker:
         out = np.zeros(A.shape[0], bool)
         if not inside.any():
             return out
-        pts = segment_samples(A[inside], B[inside], self.resolution)
-        out[inside] = self.points_free(pts.reshape(-1, 3)).reshape(pts.shape[:2]).all(axis=1)
+        pts = segment_samples(A[inside], B[inside], self.resolution)   # inside the (convex) box too
+        out[inside] = self._clear(pts.reshape(-1, 3)).reshape(pts.shape[:2]).all(axis=1)
         return out
 
     def _inside(self, P) -> np.ndarray:
-        return np.all((P >= self.low) & (P <= self.high), axis=1) & np.isfinite(P).all(axis=1)
+        """(N,) inside the workspace box (NaN fails every comparison; a box with infinite faces
+        also needs the finite test)."""
+        ok = ((P >= self.low) & (P <= self.high)).all(axis=1)
+        return ok & np.isfinite(P).all(axis=1) if self._open_box else ok
 
     def motion_free(self, a, b) -> bool:
         """The straight motion between two planned states."""
@@ -130,10 +139,10 @@ class PositionChecker:
             A = P[:, :-1][seg]
             D = P[:, 1:][seg] - A
             pieces = int(math.ceil(float(np.sqrt((D * D).sum(axis=1)).max()) / self.resolution))
-            if pieces > 1:   # interior samples of the segments whose ends are free
+            if pieces > 1:   # interior samples of the segments whose ends are free (inside the box too)
                 s = np.linspace(0.0, 1.0, pieces + 1)[1:-1]
                 inner = A[:, None, :] + D[:, None, :] * s[None, :, None]
-                seg[seg] = self.points_free(inner.reshape(-1, 3)).reshape(A.shape[0], -1).all(axis=1)
+                seg[seg] = self._clear(inner.reshape(-1, 3)).reshape(A.shape[0], -1).all(axis=1)
         first = np.where(seg.all(axis=1), n1 - 1, np.argmin(seg, axis=1))
         out = np.where(ok[:, 0], first, -1)
         return out[0] if single else out
