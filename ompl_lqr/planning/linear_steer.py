@@ -106,6 +106,13 @@ class LinearSteer:
 
     def _limits(self, rows: np.ndarray) -> np.ndarray:
         sp, N = self._space, self._N
+        if rows.size == 1:   # one steer (the extension, a goal connection)
+            r = int(rows[0])
+            forms = sp.entry(int(self._ids[r])).forms
+            g = self._g[r]
+            U = forms.U[:N] @ np.concatenate((self._dx0[r], g)) if g.any() else forms.U0[:N] @ self._dx0[r]
+            n = int(self.steps[r])
+            return np.array([bool(((U[:n] <= sp.u_high) & (U[:n] >= sp.u_low)).all())])
         out = np.empty(rows.size, bool)
         for e in np.unique(self._ids[rows]):
             sel = np.flatnonzero(self._ids[rows] == e)
@@ -116,7 +123,7 @@ class LinearSteer:
                 U = forms.U[:N] @ np.concatenate([self._dx0[r], g], axis=1).T       # (N, nu, r)
             else:
                 U = forms.U0[:N] @ self._dx0[r].T
-            bad = ((U > sp.u_high[:, None]) | (U < sp.u_low[:, None])).any(axis=1)    # (N, r)
+            bad = ~((U <= sp.u_high[:, None]) & (U >= sp.u_low[:, None])).all(axis=1)  # (N, r); NaN is bad
             out[sel] = np.where(bad.any(axis=0), bad.argmax(axis=0), N) >= self.steps[r]
         return out
 
@@ -129,7 +136,10 @@ class LinearSteer:
         Uc = np.empty((rows.size, N, sp.nu))
         for r, i in enumerate(rows):
             ent = sp.entry(int(self._ids[i]))
-            dX = ent.Phi[: N + 1] @ self._dx0[i] + ent.G[: N + 1] @ self._g[i]
+            g = self._g[i]
+            dX = ent.Phi[: N + 1] @ self._dx0[i]
+            if g.any():
+                dX += ent.G[: N + 1] @ g
             Uc[r] = dX[:N] @ ent.K.T
             n = int(self.steps[i])
             dX[n:] = 0.0 if self.reached[i] else dX[n]

@@ -62,6 +62,7 @@ class LQRCache:
         self._entry_index: dict[bytes, int] = {}
         self._by_state: dict[bytes, LocalLQR] = {}
         self.linearizations = 0
+        self._rest = None
 
     def operating_point(self, x) -> tuple[bytes, np.ndarray]:
         """(cache key, linearisation point) of the LQR used for target ``x`` (see the space's
@@ -72,8 +73,10 @@ class LQRCache:
         x = np.asarray(x, float)
         if sp.metric == "sample":
             return x.tobytes(), x
-        rest = sp.project(sp.x_fixed).copy()
-        rest[sp.rate_indices] = 0.0
+        if self._rest is None:   # the held state at rest (the space's settings do not change)
+            self._rest = sp.project(sp.x_fixed).copy()
+            self._rest[sp.rate_indices] = 0.0
+        rest = self._rest.copy()
         if sp.metric == "goal":
             return b"goal", (sp.goal_point if sp.goal_point is not None else rest)
         if isinstance(sp.dynamics, AffineBatch):  # one linear model everywhere
