@@ -29,11 +29,12 @@ def iteration_times(sizes, repeats=200):
     for n in sorted(sizes):
         while p.n < n:
             p.iterate()
-        t0, i0 = time.perf_counter(), p.iterations
+        t0, c0, i0 = time.perf_counter(), time.process_time(), p.iterations
         for _ in range(repeats):
             p.iterate()
         out[n] = (time.perf_counter() - t0) / (p.iterations - i0) * 1e3
-        print(f"nodes {n}: {out[n]:.2f} ms/iteration", flush=True)
+        cpu = (time.process_time() - c0) / (p.iterations - i0) * 1e3   # this process only: less load-dependent
+        print(f"nodes {n}: {out[n]:.2f} ms/iteration (cpu {cpu:.2f} ms)", flush=True)
     return out
 
 

@@ -26,23 +26,24 @@ def _reduced_reference(model, x, u):
     return out
 
 
-def test_locked_arm_model_matches_pinocchio_reduced_model(astrobee, rng):
+def _locked_arm_rows(astrobee, rng, m=20):
+    """The locked-arm model, m random states (attitudes away from the singularity) and inputs, f_batch."""
     fm = LockedArmBase(astrobee, joints=[0.3, -0.2])
-    X = rng.normal(size=(20, 12))
-    X[:, 3:6] = rng.uniform(-1.2, 1.2, (20, 3))
-    U = rng.normal(size=(20, 6))
-    F = fm.f_batch(X, U)
+    X = rng.normal(size=(m, 12))
+    X[:, 3:6] = rng.uniform(-1.2, 1.2, (m, 3))
+    U = rng.normal(size=(m, 6))
+    return fm, X, U, fm.f_batch(X, U)
+
+
+def test_locked_arm_model_matches_pinocchio_reduced_model(astrobee, rng):
+    fm, X, U, F = _locked_arm_rows(astrobee, rng)
     ref = np.array([_reduced_reference(fm.reduced_model, X[i], U[i]) for i in range(20)])
     np.testing.assert_allclose(F, ref, atol=1e-10)
 
 
 def test_locked_arm_single_state_equals_the_batch(astrobee, rng):
     """f (one state, Python floats: the flights) and f_batch (rows of arrays) are the same formulas."""
-    fm = LockedArmBase(astrobee, joints=[0.3, -0.2])
-    X = rng.normal(size=(20, 12))
-    X[:, 3:6] = rng.uniform(-1.2, 1.2, (20, 3))
-    U = rng.normal(size=(20, 6))
-    F = fm.f_batch(X, U)
+    fm, X, U, F = _locked_arm_rows(astrobee, rng)
     for x, u, fx in zip(X, U, F):
         np.testing.assert_allclose(fm.f(x, u), fx, rtol=1e-13, atol=1e-13)
 
