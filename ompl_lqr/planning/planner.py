@@ -86,6 +86,7 @@ class LQRRRTstar(ob.Planner):
         self._keep_states: list = []   # OMPL states referenced by reported paths / planner data
         self._goal_x = None
         self._turn = None              # a sampling.Turn when the start and goal attitudes differ
+        self._goal_rest = False        # the goal is a rest target of the linear steer (connect_to_goal's bound)
         self._guide = None             # a guide.Guide (corridor guidance) once searched
         self._guide_searched = False
         self.rng = np.random.default_rng(self.seed)
@@ -298,9 +299,13 @@ class LQRRRTstar(ob.Planner):
         collision-free and beats the best solution. Returns the new node or -1."""
         if self._goal_x is None or self._goal_loc is None:
             return -1
+        best = self.nodes.best_goal_cost()
+        if self._goal_rest and best < math.inf and self.nodes.cost[i] + (1.0 - self.space.reach_tolerance - 1e-6) * \
+                float(self.space.cost_to_go(self.nodes.X[i][None], self._goal_x, self._goal_loc)[0]) >= best:
+            return -1   # exact: a linear steer that reaches a rest target costs >= (1 - tol) V_0
         out = self.space.steer_many(self.nodes.X[i][None], self._goal_x[None], self._goal_loc, self.space.connect_budget)
         total = self.nodes.cost[i] + float(out.cost[0])
-        if not out.feasible()[0] or total >= self.nodes.best_goal_cost():
+        if not out.feasible()[0] or total >= best:
             return -1
         xs, us = out.trajectory(0)
         if not self.collision_free(xs[None])[0]:
@@ -330,6 +335,9 @@ class LQRRRTstar(ob.Planner):
     def _goal_setup(self, goal, si) -> None:
         self._goal = GoalTarget(goal, si, self.space)
         self._goal_x, self._goal_loc = self._goal.x, self._goal.local
+        forms = self.space.entry(self._goal_loc.entry).forms if self._goal_loc is not None and \
+            self.space.steer_model == "linear" and self.space.is_entry(self._goal_loc) else None
+        self._goal_rest = forms is not None and not ((self._goal_x - forms.x_op) @ forms.drift).any()
 
     def _check_goal(self, i: int) -> None:
         self.nodes.at_goal[i], self.nodes.goal_distance[i] = self._goal.test(self.nodes.X[i])

@@ -93,7 +93,8 @@ class Tree:
         if done < n:
             q[done:n] = np.einsum("ni,ni->n", self.X[done:n] @ local.S, self.X[done:n])
         self._metric_rows[local.entry] = (q, n)
-        b = local.S @ np.asarray(x, float)
+        x = np.asarray(x, float)
+        b = local.S @ x
         return 0.5 * q[:n] - self.X[:n] @ b + 0.5 * (x @ b)
 
     def path(self, i: int) -> list[int]:
