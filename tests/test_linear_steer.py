@@ -97,10 +97,14 @@ def test_a_reached_rest_target_costs_at_least_one_minus_tol_times_the_metric(bas
     """The bound connect_to_goal prunes with: V_k = V_0 - cost_k on the LQR closed loop (Lyapunov)."""
     sp = base_space
     X0, T = _batch(sp, rng, 30, False)
+    X0[:, sp.rate_indices] *= 0.1
+    reached = 0
     for x0, t in zip(X0, T):
         loc = sp.local(t)
         out = linear_steer.steer_linear(sp, x0[None], t[None], loc.entry, 60)
         V0 = float(sp.cost_to_go(x0[None], t, loc)[0])
         if out.reached[0]:
+            reached += 1
             assert out.cost[0] >= (1.0 - sp.reach_tolerance - 1e-6) * V0
         assert out.cost[0] <= V0 * (1 + 1e-9)
+    assert reached >= 10
