@@ -43,7 +43,7 @@ def main(argv=None) -> int:
 
     def report(run):
         print(f"{run.scene} {run.planner} seed {run.seed}: exact={run.exact} time={run.time:.3f} "
-              f"iterations={run.iterations} nodes={run.nodes}", flush=True)
+              f"iterations={'-' if run.iterations is None else run.iterations} nodes={run.nodes}", flush=True)
 
     rows = benchmark(args.scenes.split(","), args.planners.split(","), seeds, args.time, args.iterations, report)
     budget = f"{args.iterations} iterations" if args.iterations else f"{args.time:g} s"

@@ -20,8 +20,11 @@ def test_ours_stops_at_its_first_solution_and_reports_iterations(narrow):
 
 
 def test_stock_planners_stop_at_their_first_solution(narrow):
-    exact, t, _, nodes = run_one(narrow, "rrtstar", seed=0, cap=20.0)
+    exact, t, iterations, nodes = run_one(narrow, "rrtstar", seed=0, cap=20.0)
     assert exact and t < 19.0 and nodes > 2          # RRT* stopped early: its cost threshold is satisfied
+    assert iterations is None                        # not counted under a wall-clock cap
+    exact, _, iterations, _ = run_one(narrow, "rrtconnect", seed=0, cap=1e9, iterations=4000)
+    assert iterations is not None and 0 <= iterations <= 4000
 
 
 def test_iteration_budget_counts_our_iterations(narrow):

@@ -34,7 +34,7 @@ class Run:
     seed: int
     exact: bool
     time: float            # s to the first exact solution (nan when none)
-    iterations: int
+    iterations: int | None   # None: not counted (a stock planner under a wall-clock cap)
     nodes: int
 
 
@@ -54,7 +54,8 @@ class Row:
         return {"scene": self.scene, "planner": self.planner, "success": self.successes, "runs": len(self.runs),
                 "median_time": float(np.median(times)) if times else math.nan,
                 "max_time": float(max(times)) if times else math.nan,
-                "median_iterations": float(np.median([r.iterations for r in ok])) if ok else math.nan,
+                "median_iterations": float(np.median([r.iterations for r in ok])) if ok and ok[0].iterations is not None
+                else math.nan,
                 "median_nodes": float(np.median([r.nodes for r in ok])) if ok else math.nan}
 
 
@@ -74,7 +75,8 @@ def load_scene(spec: str):
 
 def run_one(problem: PlanningProblem, planner: str, seed: int, cap: float, iterations: int | None = None) -> tuple:
     """(exact, time to the first exact solution, iterations, nodes) of one solve that stops at the
-    first exact solution, within ``cap`` seconds or ``iterations`` loop iterations."""
+    first exact solution, within ``cap`` seconds or ``iterations`` loop iterations (a stock
+    planner's iterations are counted only under an iteration budget, else None)."""
     from ompl import base as ob
 
     cfg = registry.load_config(planner)
@@ -106,7 +108,7 @@ def run_one(problem: PlanningProblem, planner: str, seed: int, cap: float, itera
         return exact, (first if exact and first is not None else math.nan), pg["iterations"], p.n
     pd = ob.PlannerData(problem.si)
     p.getPlannerData(pd)
-    return exact, (elapsed if exact else math.nan), count[0], int(pd.numVertices())
+    return exact, (elapsed if exact else math.nan), (count[0] - 1 if iterations else None), int(pd.numVertices())
 
 
 def benchmark(scenes, planners, seeds, cap: float = 10.0, iterations: int | None = None, report=None) -> list[Row]:
