@@ -26,6 +26,7 @@ from ..validation import as_array
 from ..errors import InputError
 from ..scene.clearance import (is_moving, points_clearance, points_free, sampling_step, segment_samples,
                               smallest_length)
+from .point_test import compile_point_test
 
 
 class PositionChecker:
@@ -66,6 +67,8 @@ class PositionChecker:
         self.resolution = float(resolution)
         self.smallest = smallest
         self.point_checks = 0
+        self._point_test = compile_point_test(keepouts)   # static ellipsoids/boxes: one compiled test
+        self._open_box = not (np.isfinite(self.low).all() and np.isfinite(self.high).all())
 
     # ------------------------------------------------------------------ points
     def positions(self, X) -> np.ndarray:
@@ -79,10 +82,20 @@ class PositionChecker:
         """(N,) True where positions (N, 3) are inside the workspace and clear of every keep-out."""
         P = np.asarray(P, float).reshape(-1, 3)
         ok = self._inside(P)
-        self.point_checks += P.shape[0]
-        if self.keepouts is not None and ok.any():
-            ok[ok] = points_free(self.keepouts, P[ok], self.snapshot)
+        if ok.all():
+            return self._clear(P)
+        if ok.any():
+            ok[ok] = self._clear(P[ok])
         return ok
+
+    def _clear(self, P) -> np.ndarray:
+        """(N,) the keep-out test of positions known to be inside the workspace."""
+        self.point_checks += P.shape[0]
+        if self.keepouts is None:
+            return np.ones(P.shape[0], bool)
+        if self._point_test is not None:         # static ellipsoids and boxes: the compiled test
+            return self._point_test(P)
+        return points_free(self.keepouts, P, self.snapshot)
 
     def states_free(self, X) -> np.ndarray:
         X = np.atleast_2d(np.asarray(X, float))
@@ -102,12 +115,15 @@ class PositionChecker:
         out = np.zeros(A.shape[0], bool)
         if not inside.any():
             return out
-        pts = segment_samples(A[inside], B[inside], self.resolution)
-        out[inside] = self.points_free(pts.reshape(-1, 3)).reshape(pts.shape[:2]).all(axis=1)
+        pts = segment_samples(A[inside], B[inside], self.resolution)   # inside the (convex) box too
+        out[inside] = self._clear(pts.reshape(-1, 3)).reshape(pts.shape[:2]).all(axis=1)
         return out
 
     def _inside(self, P) -> np.ndarray:
-        return np.all((P >= self.low) & (P <= self.high), axis=1) & np.isfinite(P).all(axis=1)
+        """(N,) inside the workspace box (NaN fails every comparison; a box with infinite faces
+        also needs the finite test)."""
+        ok = ((P >= self.low) & (P <= self.high)).all(axis=1)
+        return ok & np.isfinite(P).all(axis=1) if self._open_box else ok
 
     def motion_free(self, a, b) -> bool:
         """The straight motion between two planned states."""
@@ -116,19 +132,29 @@ class PositionChecker:
 
     def first_collision(self, states) -> np.ndarray:
         """For trajectories (m, N+1, d) (or one (N+1, d)): per trajectory the index of the first
-        segment k (states k -> k+1) that collides, N if none; a colliding start gives -1."""
+        segment k (states k -> k+1) that collides, N if none; a colliding start gives -1.
+        Each state is tested once; segments longer than ``resolution`` also at interior points
+        (the same fractions for all, as :meth:`segments_free`), only where both ends are free."""
         X = np.asarray(states, float)
         single = X.ndim == 2
         X = X[None] if single else X
         m, n1 = X.shape[:2]
         P = self.positions(X)
-        start_ok = self.points_free(P[:, 0])
+        ok = self.points_free(P.reshape(-1, 3)).reshape(m, n1)
         if n1 == 1:
-            out = np.where(start_ok, 0, -1)
-        else:
-            seg = self.segments_free(P[:, :-1].reshape(-1, 3), P[:, 1:].reshape(-1, 3)).reshape(m, n1 - 1)
-            first = np.where(seg.all(axis=1), n1 - 1, np.argmin(seg, axis=1))
-            out = np.where(start_ok, first, -1)
+            out = np.where(ok[:, 0], 0, -1)
+            return out[0] if single else out
+        seg = ok[:, :-1] & ok[:, 1:]
+        if seg.any():
+            A = P[:, :-1][seg]
+            D = P[:, 1:][seg] - A
+            pieces = int(math.ceil(float(np.sqrt((D * D).sum(axis=1)).max()) / self.resolution))
+            if pieces > 1:   # interior samples of the segments whose ends are free (inside the box too)
+                s = np.linspace(0.0, 1.0, pieces + 1)[1:-1]
+                inner = A[:, None, :] + D[:, None, :] * s[None, :, None]
+                seg[seg] = self._clear(inner.reshape(-1, 3)).reshape(A.shape[0], -1).all(axis=1)
+        first = np.where(seg.all(axis=1), n1 - 1, np.argmin(seg, axis=1))
+        out = np.where(ok[:, 0], first, -1)
         return out[0] if single else out
 
     def trajectories_free(self, states) -> np.ndarray:
