@@ -113,3 +113,18 @@ def _segment_distance(p, a, b):
     d = b - a
     t = np.clip((p - a) @ d / max(d @ d, 1e-12), 0.0, 1.0)
     return float(np.linalg.norm(a + t * d - p))
+
+
+def test_guided_among_moving_keep_outs_is_free_at_its_times():
+    """On `crossing` the guide's chain and the tree are checked at their arrival times: the solution
+    flown at its own times clears the moving keep-out (brute force: every state at its time)."""
+    pr = PlanningProblem.from_scene(Scene.load("crossing"))
+    p = pr.make_planner("lqr_rrtstar_guided", seed=2, stop_on_first=True)
+    pr.ss.clear()
+    pr.ss.setPlanner(p)
+    pr.ss.solve(20.0)
+    assert p.best_node >= 0
+    traj = p.solution_trajectory()
+    keep = Scene.load("crossing").keepouts
+    P, t = densify_polyline(traj.x[:, :3], 0.01, times=traj.t)
+    assert np.all(keep.is_free(P, t))

@@ -122,7 +122,7 @@ def _clearance(P, checker, low, high, free_axes) -> np.ndarray:
     elif test is not None:
         c = test.clearance(P)
     else:
-        c = points_clearance(checker.keepouts, P)
+        c = points_clearance(checker.keepouts, P, checker.snapshot)   # moving keep-outs: where they start
     walls = np.minimum(P - low, high - P)[:, free_axes]
     return np.minimum(c, walls.min(axis=1)) if walls.size else c
 
