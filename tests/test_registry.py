@@ -5,7 +5,7 @@ from ompl_lqr.errors import InputError
 from ompl_lqr.planning import registry
 from ompl_lqr.planning.planner import LQRRRTstar
 
-NAMES = ["bitstar", "informed_rrtstar", "lqr_rrtstar", "lqr_rrtstar_guided", "rrtconnect", "rrtstar", "rrtstar_lqr"]
+NAMES = ["bitstar", "informed_rrtstar", "lqr_rrtstar", "lqr_rrtstar_guided", "lqr_rrtstar_kinodynamic", "rrtconnect", "rrtstar", "rrtstar_lqr"]
 CONTROL = ["oc_est", "oc_kpiece1", "oc_rrt"]   # built on a control problem: tests/test_kinodynamic.py
 
 

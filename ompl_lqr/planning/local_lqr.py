@@ -16,6 +16,7 @@ import numpy as np
 from ..lqr import dlqr
 from ..model.batched import AffineBatch
 from ..model.discretize import series_discretization
+from .fixed_time_steer import HorizonForms, Limits, ladder
 from .linear_steer import SteerForms
 
 
@@ -47,7 +48,9 @@ class LinearEntry:
     KPhi: np.ndarray
     M: np.ndarray
     G: np.ndarray      # G[k] = sum_{j<k} A_cl^j: response to a constant drift per step
-    forms: SteerForms  # the steer's quadratic forms (:mod:`.linear_steer`)
+    forms: SteerForms | None  # the closed-loop steer's quadratic forms (:mod:`.linear_steer`; None: fixed_time)
+    fixed: HorizonForms | None = None   # steer_model fixed_time: the fixed-final-state forms (:mod:`.fixed_time_steer`)
+    fixed_limits: Limits | None = None
 
 
 class LQRCache:
@@ -97,6 +100,11 @@ class LQRCache:
         Ad, Bd = series_discretization(np.asarray(A, float), np.asarray(B, float), sp.dt)
         sol = dlqr(Ad, Bd, sp.Q, sp.R)
         N = max(sp.connect_budget, sp.steer_steps)
+        fixed = limits = forms = None
+        if sp.steer_model == "fixed_time":   # its own forms; the closed loop's powers are not used
+            fixed = HorizonForms.build(Ad, Bd, sp.Q, sp.R, x_op, ladder(N))
+            limits = Limits(sp, fixed)
+            N = 0
         Acl = Ad + Bd @ sol.K
         Phi = np.empty((N + 1, nx, nx))
         Phi[0] = np.eye(nx)
@@ -105,8 +113,9 @@ class LQRCache:
         KPhi = np.einsum("ij,kjl->kil", sol.K, Phi[:N])
         M = np.einsum("kji,jl,klm->kim", Phi, sol.S, Phi)
         G = np.concatenate([np.zeros((1, nx, nx)), np.cumsum(Phi[:N], axis=0)])
-        forms = SteerForms.build(Phi, G, sol.K, sol.S, sp.Q, sp.R, Ad, x_op)
-        self.entries.append(LinearEntry(x_op.copy(), Ad, Bd, sol.K, sol.S, Phi, KPhi, M, G, forms))
+        if fixed is None:
+            forms = SteerForms.build(Phi, G, sol.K, sol.S, sp.Q, sp.R, Ad, x_op)
+        self.entries.append(LinearEntry(x_op.copy(), Ad, Bd, sol.K, sol.S, Phi, KPhi, M, G, forms, fixed, limits))
         self._entry_index[key] = len(self.entries) - 1
         self.linearizations += 1
         return len(self.entries) - 1

@@ -28,7 +28,7 @@ from ..errors import InputError
 KINDS = ("float", "int", "bool", "choice", "weights")
 SECTIONS = ("planner", "space")
 METRICS = ("sample", "attitude_grid", "goal")
-STEER_MODELS = ("linear", "nonlinear")
+STEER_MODELS = ("linear", "nonlinear", "fixed_time")
 
 
 @dataclass(frozen=True)
@@ -127,6 +127,8 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("max_near", "int", 30, "cap on the near set", low=1),
     Parameter("max_candidates", "int", 10, "near nodes (best estimate first) actually steered in choose-parent "
               "and rewire", low=1),
+    Parameter("ancestors", "int", 0, "choose-parent also steers from the ancestors of the near nodes, up to this "
+              "many generations (Quick-RRT*; 0: the near nodes only)", low=0),
     Parameter("seed", "int", 0, "numpy sampling seed (the sampler restarts from it at clear())", low=0),
     Parameter("stop_on_first", "bool", False, "return at the first exact solution instead of improving until "
               "the termination condition"),
@@ -160,7 +162,8 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("attitude_bin", "float", 0.25, "rad: attitude_grid cell size", section="space", low=0.0,
               open_low=True),
     Parameter("steer_model", "choice", "linear", "linear: batched closed loop (the hot path); nonlinear: "
-              "clipped RK4 rollout", section="space", choices=STEER_MODELS),
+              "clipped RK4 rollout; fixed_time: fixed-final-state LQR steer at the best horizon (targets may "
+              "move; planning/fixed_time_steer.py)", section="space", choices=STEER_MODELS),
     Parameter("connect_steps", "int", None, "step budget of connections (choose-parent, rewire, goal)",
               section="space", low=1, none="4 x steer_steps"),
 )

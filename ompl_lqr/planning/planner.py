@@ -30,7 +30,7 @@ from ompl import base as ob
 
 from ..errors import OmplLqrError
 from ..trajectory import Trajectory
-from . import guide, parameters, solution, steering
+from . import fixed_time_steer, guide, parameters, solution, steering
 from .goal import GoalTarget
 from .sampling import Turn
 from .space import LQRSpace
@@ -92,6 +92,7 @@ class LQRRRTstar(ob.Planner):
         self.first_solution_time = None
         self._keep_states: list = []   # OMPL states referenced by reported paths / planner data
         self._goal_x = None
+        self._about = None             # the fixed-time steers' cost reference (the goal state)
         self._turn = None              # a sampling.Turn when the start and goal attitudes differ
         self._goal_rest = False        # the goal is a rest target of the linear steer (connect_to_goal's bound)
         self._guide = None             # a guide.Guide (corridor guidance) once searched
@@ -147,8 +148,8 @@ class LQRRRTstar(ob.Planner):
 
     def extend(self, i_near: int, x_rand, local, max_steps: int | None = None):
         """LQR steer from node i_near towards x_rand (step budget), cut before the first collision.
-        On the linear closed loop the target is first pulled towards the node so the inputs stay
-        inside their limits (they scale with the offset). Returns (states, controls, reached,
+        On the linear models the target is first pulled towards the node so the inputs stay
+        inside their limits (they scale with the offset; :func:`~.steering.extension`). Returns (states, controls, reached,
         cost, target) or None when not even one step is free."""
         sp, x0 = self.space, self.nodes.X[i_near]
         target = x_rand
@@ -157,32 +158,26 @@ class LQRRRTstar(ob.Planner):
             if turn > self.max_attitude_step:   # the linear edge model holds for small turns only
                 target = x0 + (self.max_attitude_step / turn) * (target - x0)
                 local = sp.local(target)
-        if sp.steer_model == "linear":
-            for _ in range(2):  # the pulled-in target may fall in another attitude cell: recheck once
-                out = sp.steer_many(x0[None], target[None], local, max_steps)
-                if out.within_limits[0]:
-                    break
-                alpha = steering.limit_scale(out.controls[0], sp.u_low, sp.u_high)
-                target = x0 + alpha * (target - x0)
-                local = sp.local(target)
-            else:
-                out = sp.steer_many(x0[None], target[None], local, max_steps)
-                if not out.within_limits[0]:
-                    return None
-        else:
-            out = sp.steer_many(x0[None], target[None], local, max_steps)
+        out, target = steering.extension(sp, x0, target, local, max_steps, self._about)
+        if out is None:
+            return None
         states, controls = out.trajectory(0)
+        reached = bool(out.reached[0])
+        budget = sp.steer_steps if max_steps is None else max_steps
+        if len(controls) > budget:     # a fixed-time steer's best horizon may exceed the budget: cut there
+            states, controls, reached = states[: budget + 1], controls[:budget], False
         first = int(self.checker.first_collision(states) if self._timed is None
                     else self._timed.first_collision(states, self.nodes.time(i_near)))
         if first <= 0:
             return None
         full = first == states.shape[0] - 1
         states, controls = states[: first + 1].copy(), controls[:first].copy()
-        return states, controls, bool(out.reached[0]) and full, sp.edge_cost(states, controls, target), target
+        ref = target if self._about is None else self._about
+        return states, controls, reached and full, sp.edge_cost(states, controls, ref), target
 
     def metric_to_all(self, x, local) -> np.ndarray:
         """(n,) V_x(node) for every node (:meth:`.tree.Tree.metric_to_all`: incremental per cache entry)."""
-        return self.nodes.metric_to_all(x, local, self.space)
+        return self.nodes.metric_to_all(x, local, self.space, self._about)
 
     def near(self, x_new, local) -> np.ndarray:
         """Near nodes: V_new(x') <= gamma (log n / n)^(1/n_x), or the k nearest; at most max_near."""
@@ -210,15 +205,18 @@ class LQRRRTstar(ob.Planner):
         states, controls)."""
         i_near, fb_states, fb_controls, fb_cost = fallback
         best = (i_near, fb_cost, fb_states, fb_controls)
+        if self.ancestors:    # Quick-RRT*: a direct edge from an ancestor can beat the chain through it
+            near = np.union1d(near, self.nodes.ancestors(np.append(near, i_near), self.ancestors))
         cand = near[near != i_near]
         if cand.size:
-            est = self.nodes.cost[cand] + self.space.cost_to_go(self.nodes.X[cand], x_new, local)
+            est = self.nodes.cost[cand] + self.space.cost_to_go(self.nodes.X[cand], x_new, local, self._about)
             cand = cand[np.argsort(est)[: self.max_candidates]]
             cand = cand[self.nodes.cost[cand] < self.nodes.cost[i_near] + best[1]]
         if cand.size == 0:
             return best
         m = cand.size
-        out = self.space.steer_many(self.nodes.X[cand], np.repeat(x_new[None], m, 0), local, self.space.connect_budget)
+        out = self.space.steer_many(self.nodes.X[cand], np.repeat(x_new[None], m, 0), local, self.space.connect_budget,
+                                    self._about)
         ok = out.feasible()
         total = np.where(ok, self.nodes.cost[cand] + out.cost, np.inf)
         order = np.argsort(total)
@@ -241,10 +239,16 @@ class LQRRRTstar(ob.Planner):
     def rewire(self, i_new: int, near: np.ndarray) -> int:
         """Reconnect near nodes through the new node when its LQR steering to them is cheaper."""
         cand = near[(near != self.nodes.parent[i_new]) & (near != i_new)]
+        # never an ancestor of the new node (a cycle): with near-zero edge costs (fixed_time edges
+        # resting at the goal cost ~0 about it) rounding can make one look cheaper
+        cand = cand[~np.isin(cand, self.nodes.ancestors([i_new], self.nodes.n))]
         if cand.size == 0:
             return 0
         x_new, c_new = self.nodes.X[i_new], self.nodes.cost[i_new]
-        est = c_new + LQRSpace.cost_to_go_each(x_new, self.nodes.X[cand], self.nodes.S[cand])
+        if self.space.steer_model == "fixed_time":
+            est = c_new + fixed_time_steer.min_cost(self.space, x_new, self.nodes.X[cand], self.nodes.entry[cand], self._about)
+        else:
+            est = c_new + LQRSpace.cost_to_go_each(x_new, self.nodes.X[cand], self.nodes.S[cand])
         gain = self.nodes.cost[cand] - est
         cand = cand[gain > 0]
         if cand.size == 0:
@@ -252,8 +256,9 @@ class LQRRRTstar(ob.Planner):
         cand = cand[np.argsort(-gain[gain > 0])[: self.max_candidates]]
         m = cand.size
         sp = self.space
-        if sp.steer_model == "linear":   # each node's LQR entry is stored in the tree
-            out = sp.steer_linear(np.repeat(x_new[None], m, 0), self.nodes.X[cand], self.nodes.entry[cand], sp.connect_budget)
+        if sp.steer_model != "nonlinear":   # each node's LQR entry is stored in the tree
+            out = sp.steer_entries(np.repeat(x_new[None], m, 0), self.nodes.X[cand], self.nodes.entry[cand],
+                                   sp.connect_budget, self._about)
         else:
             locs = [sp.local(x) for x in self.nodes.X[cand]]
             out = sp.steer_many(np.repeat(x_new[None], m, 0), self.nodes.X[cand], locs, sp.connect_budget)
@@ -318,7 +323,8 @@ class LQRRRTstar(ob.Planner):
         if self._goal_rest and best < math.inf and self.nodes.cost[i] + (1.0 - self.space.reach_tolerance - 1e-6) * \
                 float(self.space.cost_to_go(self.nodes.X[i][None], self._goal_x, self._goal_loc)[0]) >= best:
             return -1   # exact: a linear steer that reaches a rest target costs >= (1 - tol) V_0
-        out = self.space.steer_many(self.nodes.X[i][None], self._goal_x[None], self._goal_loc, self.space.connect_budget)
+        out = self.space.steer_many(self.nodes.X[i][None], self._goal_x[None], self._goal_loc, self.space.connect_budget,
+                                    self._about)
         total = self.nodes.cost[i] + float(out.cost[0])
         if not out.feasible()[0] or total >= best:
             return -1
@@ -339,7 +345,7 @@ class LQRRRTstar(ob.Planner):
     def flight_ok(self, i: int) -> bool:
         """With linear steering and ``verify_nonlinear``: node i's path flown on the nonlinear model
         (:meth:`check_nonlinear`) is collision-free (stored in ``nonlinear_check``)."""
-        if not self.verify_nonlinear or self.space.steer_model != "linear":
+        if not self.verify_nonlinear or self.space.steer_model == "nonlinear":
             return True
         check = self.check_nonlinear(i)
         if check["collision_free"]:
@@ -350,6 +356,8 @@ class LQRRRTstar(ob.Planner):
     def _goal_setup(self, goal, si) -> None:
         self._goal = GoalTarget(goal, si, self.space)
         self._goal_x, self._goal_loc = self._goal.x, self._goal.local
+        # fixed-time steers cost about the goal: the tree's cost is the linear model's flown cost
+        self._about = self._goal_x if self.space.steer_model == "fixed_time" else None
         forms = self.space.entry(self._goal_loc.entry).forms if self._goal_loc is not None and \
             self.space.steer_model == "linear" and self.space.is_entry(self._goal_loc) else None
         self._goal_rest = forms is not None and not ((self._goal_x - forms.x_op) @ forms.drift).any()

@@ -11,11 +11,11 @@ the configuration the planner locked it in), so the re-timed trajectory is what 
 
 Every flight is checked against the keep-outs at the times it is flown (moving ones where their
 schedules put them) from the problem's start state and start time. The post-processing rule
-(:func:`postprocess`): the shortcut + re-timed flight is kept when it is collision-free; otherwise the
-fallbacks are flown in turn and the first collision-free one is kept — the planner's timed trajectory
-shortcut in space and time (:mod:`.timed_path`, only for a planner that gave one), the un-smoothed
-path re-timed, the planner's timed trajectory followed. When none is free, the first flight is
-reported with ``flown_status = "collision"`` and infinite costs (a failure, not a number).
+(:func:`postprocess`, the same for every planner): the shortcut + re-timed flight is flown; a planner
+that gave its timed trajectory also has it followed (``track_reference``) and, among moving
+keep-outs, shortcut in space and time (:mod:`.timed_path`); the cheapest collision-free of these is
+kept. Only while none is free is the un-smoothed path re-timed. When none is free, the first flight
+is reported with ``flown_status = "collision"`` and infinite costs (a failure, not a number).
 
 Costs compare across planners: ``lqr_cost`` = sum_k h (1/2 e'Qe + 1/2 u'Ru) of the re-timed
 trajectory about the goal (Q, R: the planner's LQR weights on the planned states / inputs),
@@ -231,17 +231,19 @@ def flown_costs(space, rt: RetimingResult) -> dict:
 
 def _apply_rule(problem, first, tried: list, fallbacks):
     """The post-processing rule (module doc): (smoothing, re-timing, route) of the kept flight. The
-    first flight is kept when it is free; among moving keep-outs the timed shortcut (a flight that
-    keeps the plan's timing) is flown as well and the cheaper free one is kept; the other fallbacks
-    only while nothing is free. Nothing free: the first flight (reported as a collision)."""
+    first flight is flown; among moving keep-outs the planner's timed shortcut and on any scene its
+    timed trajectory followed are flown as well, and the cheapest collision-free flight is kept;
+    the un-smoothed path (tried before the followed trajectory) only while nothing is free. Nothing free: the first flight
+    (reported as a collision)."""
     keepouts = problem.checker.keepouts
     def score(rt):
         return flown_costs(problem.space, rt)["lqr_cost"] if _flown_ok(rt, keepouts) else float("inf")
     best, best_cost = first, score(first[2])
-    compare = keepouts is not None and is_moving(keepouts)
+    moving = keepouts is not None and is_moving(keepouts)
     for name, fly in fallbacks:
-        if np.isfinite(best_cost) and not (compare and name == "timed"):
-            break
+        compared = name == "trajectory" or (moving and name == "timed")
+        if np.isfinite(best_cost) and not compared:
+            continue
         sm, rt = fly()
         tried.append(name)
         cost = score(rt)

@@ -40,14 +40,18 @@ def cheapest_verified(tree: Tree, reported: float, flight_ok) -> tuple[int, int]
 
 def fly_nonlinear(tree: Tree, space, checker, i: int, free=None) -> dict:
     """Fly node i's path on the NONLINEAR model with each edge's LQR controller
-    (u = clip(K (x - edge target)), same step counts) and compare with the planned (linear
+    (u = clip(K (x - edge target)), same step counts; fixed-time edges: the planned inputs plus
+    K (x - planned state)) and compare with the planned (linear
     closed-loop) path: ``collision_free`` of the flown path (by ``free(states (1, N+1, d))``, the
     time-aware check of a moving scene; default the checker's), ``diverged``, ``max_deviation``
     (max state error norm), ``end_error`` (flown end vs node i), ``states`` (flown, (N+1, d))."""
     chain = tree.path(i)
     steps = [len(tree.edges[j][1]) for j in chain[1:]]
-    flown, _ = space.track_nonlinear(tree.X[chain[0]], tree.edge_target[chain[1:]], steps)
-    planned, _ = tree.dense_path(i)
+    planned, controls = tree.dense_path(i)
+    if space.steer_model == "fixed_time":   # open-loop plans: track them with each edge's LQR gain
+        flown, _ = space.follow_nonlinear(planned, controls, np.repeat(tree.K[chain[1:]], steps, axis=0))
+    else:
+        flown, _ = space.track_nonlinear(tree.X[chain[0]], tree.edge_target[chain[1:]], steps)
     if len(flown) < len(planned):   # the flight diverged: rejected explicitly (no overflow on the way)
         return {"collision_free": False, "diverged": True, "max_deviation": float("inf"),
                 "end_error": float("inf"), "states": flown}

@@ -30,7 +30,7 @@ from ..model.batched import LockedArmBase, LoopBatch, ProjectedSystem, batched_d
 from ..model.state_map import StateMap
 from ..trajectory import Trajectory
 from ..validation import as_array, check_symmetric_psd
-from . import parameters, steering
+from . import fixed_time_steer, parameters, steering
 from .local_lqr import LinearEntry, LocalLQR, LQRCache
 from .steering import Steer, SteerBatch
 
@@ -259,10 +259,14 @@ class LQRSpace:
         state and per operating point (:meth:`operating_point`)."""
         return self.lqr_cache.local(x)
 
-    def cost_to_go(self, nodes, target, local: LocalLQR | None = None) -> np.ndarray:
-        """(n,) V_target(node) for nodes (n, d): the LQR cost of steering each node to ``target``."""
+    def cost_to_go(self, nodes, target, local: LocalLQR | None = None, about=None) -> np.ndarray:
+        """(n,) V_target(node) for nodes (n, d): the LQR cost of steering each node to ``target``
+        (``fixed_time``: the min over the allowed horizons of the fixed-final-state cost about
+        ``about``, :func:`~.fixed_time_steer.min_cost`)."""
         nodes = np.atleast_2d(np.asarray(nodes, float))
         loc = self.local(target) if local is None else local
+        if self.steer_model == "fixed_time":
+            return fixed_time_steer.min_cost(self, nodes, target, loc.entry, about)
         dx = nodes - loc.x
         return 0.5 * np.einsum("ni,ni->n", dx @ loc.S, dx) + dx @ loc.s + loc.c
 
@@ -293,14 +297,20 @@ class LQRSpace:
     def steer_linear(self, X0, targets, entries, max_steps: int | None = None) -> SteerBatch:
         return steering.steer_linear(self, X0, targets, entries, max_steps)
 
-    def steer_many(self, X0, targets, locals_, max_steps: int | None = None) -> SteerBatch:
-        return steering.steer_many(self, X0, targets, locals_, max_steps)
+    def steer_many(self, X0, targets, locals_, max_steps: int | None = None, about=None) -> SteerBatch:
+        return steering.steer_many(self, X0, targets, locals_, max_steps, about)
+
+    def steer_entries(self, X0, targets, entries, max_steps: int | None = None, about=None):
+        return steering.steer_entries(self, X0, targets, entries, max_steps, about)
 
     def steer(self, x_from, x_to, max_steps: int | None = None) -> Steer:
         return steering.steer(self, x_from, x_to, max_steps)
 
     def track_nonlinear(self, x0, targets, steps) -> tuple[np.ndarray, np.ndarray]:
         return steering.track_nonlinear(self, x0, targets, steps)
+
+    def follow_nonlinear(self, states, controls, gains) -> tuple[np.ndarray, np.ndarray]:
+        return steering.follow_nonlinear(self, states, controls, gains)
 
     def edge_cost(self, states, controls, target) -> float:
         return steering.edge_cost(self, states, controls, target)

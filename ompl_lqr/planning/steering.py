@@ -20,7 +20,7 @@ import numpy as np
 
 from ..model.discretize import rk4_step
 from ..validation import as_array
-from . import linear_steer
+from . import fixed_time_steer, linear_steer
 from .local_lqr import LocalLQR
 
 
@@ -151,15 +151,51 @@ def steer_linear(space, X0, targets, entries, max_steps: int | None = None):
 
 
 # ---------------------------------------------------------------------------- dispatch and flights
-def steer_many(space, X0, targets, locals_, max_steps: int | None = None) -> SteerBatch:
+def steer_many(space, X0, targets, locals_, max_steps: int | None = None, about=None) -> SteerBatch:
     """Steer X0[i] -> targets[i] with the LQR ``locals_[i]`` (a LocalLQR or a list of them) on
-    the model ``steer_model`` says (linear closed loop, or clipped nonlinear RK4 rollout)."""
+    the model ``steer_model`` says (linear closed loop, clipped nonlinear RK4 rollout, or the
+    fixed-final-state steer at its best horizon, its cost about ``about``: None = the target)."""
     X = np.array(X0, float, ndmin=2)
     locs = [locals_] * X.shape[0] if isinstance(locals_, LocalLQR) else list(locals_)
-    if space.steer_model == "linear":
-        return steer_linear(space, X, targets, np.array([l.entry for l in locs]), max_steps)
-    return steer_nonlinear(space, X, targets, np.array([l.K for l in locs]), np.array([l.S for l in locs]),
-                           max_steps)
+    if space.steer_model == "nonlinear":
+        return steer_nonlinear(space, X, targets, np.array([l.K for l in locs]), np.array([l.S for l in locs]),
+                               max_steps)
+    return steer_entries(space, X, targets, np.array([l.entry for l in locs]), max_steps, about)
+
+
+def steer_entries(space, X0, targets, entries, max_steps: int | None = None, about=None):
+    """The linear-model steers (``linear`` or ``fixed_time``) with target i's cached entry
+    ``entries[i]``; ``about``: the fixed-time cost's reference (ignored by the closed loop)."""
+    if space.steer_model == "fixed_time":
+        return fixed_time_steer.steer_fixed(space, X0, targets, entries, max_steps, about)
+    return steer_linear(space, X0, targets, entries, max_steps)
+
+
+def extension(space, x0, target, local, max_steps: int | None = None, about=None):
+    """(steer, target) of an extension x0 -> target on the linear models, the target pulled
+    towards x0 until the steer is feasible (inputs scale with the offset; None when it never is).
+    Closed loop: by the factor that brings its inputs inside the limits, rechecked once (the
+    pulled-in target may fall in another attitude cell). Fixed time: the best horizon within the
+    connection budget, halving the offset twice. Nonlinear rollouts clip their inputs: as steered."""
+    if space.steer_model == "nonlinear":
+        return steer_many(space, x0[None], target[None], local, max_steps), target
+    if space.steer_model == "fixed_time":
+        for alpha in (1.0, 0.5, 0.25):
+            t = target if alpha == 1.0 else x0 + alpha * (target - x0)
+            loc = local if alpha == 1.0 else space.local(t)
+            out = fixed_time_steer.steer_fixed(space, x0[None], t[None], loc.entry, space.connect_budget, about)
+            if out.reached[0]:
+                return out, t
+        return None, target
+    for _ in range(2):
+        out = steer_many(space, x0[None], target[None], local, max_steps)
+        if out.within_limits[0]:
+            return out, target
+        alpha = limit_scale(out.controls[0], space.u_low, space.u_high)
+        target = x0 + alpha * (target - x0)
+        local = space.local(target)
+    out = steer_many(space, x0[None], target[None], local, max_steps)
+    return (out, target) if out.within_limits[0] else (None, target)
 
 
 def steer(space, x_from, x_to, max_steps: int | None = None) -> Steer:
@@ -189,6 +225,23 @@ def track_nonlinear(space, x0, targets, steps) -> tuple[np.ndarray, np.ndarray]:
             x = rk4_step(f, x, u, space.dt)
             xs.append(x)
             us.append(u)
+    return np.array(xs), np.array(us).reshape(-1, space.nu)
+
+
+def follow_nonlinear(space, states, controls, gains) -> tuple[np.ndarray, np.ndarray]:
+    """Fly a planned trajectory on the nonlinear RK4 model: u_k = clip(controls[k] + gains[k]
+    (x_k - states[k])) (gains (N, nu, d), the LQR of each edge's target). Returns (states, controls)
+    like :func:`track_nonlinear` (fewer states when the flight diverges)."""
+    x = np.asarray(states[0], float).copy()
+    xs, us = [x], []
+    f = space.dynamics.f
+    for k in range(len(controls)):
+        if diverging(space, x[None])[0]:
+            break
+        u = np.clip(controls[k] + gains[k] @ (x - states[k]), space.u_low, space.u_high)
+        x = rk4_step(f, x, u, space.dt)
+        xs.append(x)
+        us.append(u)
     return np.array(xs), np.array(us).reshape(-1, space.nu)
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import fixed_time_steer
+
 ARRAYS = ("X", "parent", "cost", "S", "K", "entry", "edge_target", "at_goal", "goal_distance", "step")
 
 
@@ -88,12 +90,15 @@ class Tree:
         """Arrival time(s) [s] of node(s) ``i``: t0 + dt x step."""
         return self.t0 + self.dt * self.step[i]
 
-    def metric_to_all(self, x, local, space) -> np.ndarray:
-        """(n,) V_x(node) for every node, ``local`` the LQR about x. With a shared (cached) S,
+    def metric_to_all(self, x, local, space, about=None) -> np.ndarray:
+        """(n,) V_x(node) for every node, ``local`` the LQR about x (``fixed_time`` steering: the
+        fixed-final-state metric about ``about``, :func:`~.fixed_time_steer.metric_to_all`). With a shared (cached) S,
         expanded as 1/2 X'SX - X (S x) + 1/2 x'Sx with X'SX kept per cache entry and extended only
         by the nodes added since: one (n, d) mat-vec over the node array every entry shares (hot in
         the cache) instead of an (n, d, d) product or a per-entry copy of X S."""
         n = self.n
+        if space.steer_model == "fixed_time":
+            return fixed_time_steer.metric_to_all(self, x, local, space, about)
         if not space.is_entry(local) or space.metric == "sample":  # per-sample S, or an LQR of another space
             return space.cost_to_go(self.X[:n], x, local)
         q, done = self._metric_rows.get(local.entry, (None, 0))
@@ -108,6 +113,17 @@ class Tree:
         x = np.asarray(x, float)
         b = local.S @ x
         return 0.5 * q[:n] - self.X[:n] @ b + 0.5 * (x @ b)
+
+    def ancestors(self, nodes, generations: int) -> np.ndarray:
+        """The distinct parents, grandparents, ... (up to ``generations``) of ``nodes``."""
+        out, front = [], np.asarray(nodes, dtype=np.int64)
+        for _ in range(int(generations)):
+            front = self.parent[front]
+            front = np.unique(front[front >= 0])
+            if front.size == 0:
+                break
+            out.append(front)
+        return np.unique(np.concatenate(out)) if out else np.zeros(0, dtype=np.int64)
 
     def path(self, i: int) -> list[int]:
         """Node indices root -> i."""
