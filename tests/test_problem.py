@@ -162,3 +162,40 @@ def test_planning_all_16_states_solves_printer_to_site(astrobee):
     assert r.states.shape[1] == 16
     assert np.linalg.norm(r.states[-1][:3] - problem.goal[:3]) <= problem.goal_region.getThreshold()
     assert problem.checker.trajectories_free(r.states[None])[0]
+
+
+def test_iteration_budget_counts_planner_iterations_and_repeats_exactly():
+    """A counting termination condition is an iteration budget: LQR-RRT* evaluates it once per
+    iteration, so 150 iterations are 150 iterations (whatever the clock says, here a 60 s cap), and
+    the same seed gives the same tree and path twice; og.RRTstar evaluates it once per iteration too."""
+    runs = []
+    for _ in range(2):
+        pr = problem()
+        res = pr.solve("lqr_rrtstar", time=60.0, iterations=150, seed=4)
+        assert res.iterations == 150 and res.progress["iterations"] == 150
+        assert res.stopped_by == "iterations" and res.reproducible and res.planning_time < 60.0
+        runs.append(res)
+    np.testing.assert_array_equal(runs[0].states, runs[1].states)
+    assert runs[0].tree_size == runs[1].tree_size and runs[0].cost == runs[1].cost
+    stock = problem().solve("rrtstar", time=60.0, iterations=200)
+    assert stock.iterations == 200 and stock.stopped_by == "iterations"
+    # RRTConnect stops at its first solution by itself: deterministic too, not the clock
+    connect = problem().solve("rrtconnect", time=60.0, iterations=10_000)
+    assert connect.exact and connect.stopped_by == "planner" and connect.iterations < 10_000
+
+
+def test_time_budget_alone_is_reported_as_not_reproducible():
+    res = problem().solve("lqr_rrtstar", time=0.05)
+    assert res.stopped_by == "time" and not res.reproducible and res.iterations >= 1
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True, "many"])
+def test_bad_iteration_budget_is_a_typed_error(bad):
+    with pytest.raises(InputError, match="iterations"):
+        problem().solve("lqr_rrtstar", iterations=bad)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), "soon"])
+def test_bad_time_budget_is_a_typed_error(bad):
+    with pytest.raises(InputError, match="time"):
+        problem().solve("lqr_rrtstar", time=bad)

@@ -1,9 +1,18 @@
 """OMPL-style problem set-up: space, SpaceInformation (validity checker + motion validator), start,
-goal region and ``og.SimpleSetup``, then ``solve(planner=<registry name>, time=...)``.
+goal region and ``og.SimpleSetup``, then ``solve(planner=<registry name>, time=..., iterations=...)``.
 
     problem = PlanningProblem.from_scene(Scene.load("printer_to_site"), robot, planned="base")
     result = problem.solve("lqr_rrtstar", time=2.0)
     result.exact, result.cost, result.trajectory      # Trajectory kind "planned" for LQR-RRT*
+    result = problem.solve("lqr_rrtstar", iterations=500, time=30.0)   # reproducible on any load
+
+Budgets: ``time`` alone is wall-clock (what a planner finds then depends on the machine's load);
+``iterations`` is a count of termination-condition evaluations, which LQR-RRT* and OMPL's stock
+planners make once per planner iteration (:class:`IterationBudget`), so the same seed gives the
+same tree on any load. With both, whichever ends first stops the planner and
+:attr:`PlanResult.stopped_by` says which ("iterations", or "planner" when it ended by itself, e.g.
+RRTConnect at its first solution: reproducible; "time": the wall-clock cap bound, the result
+depends on timing).
 """
 from __future__ import annotations
 
@@ -71,6 +80,13 @@ class PlanResult:
     tree_size: int
     trajectory: Trajectory | None = None
     progress: dict = field(default_factory=dict)
+    iterations: int = 0                # termination-condition evaluations (~ planner iterations)
+    stopped_by: str = "time"           # "iterations" | "planner" (it ended itself) | "time" (the clock bound)
+
+    @property
+    def reproducible(self) -> bool:
+        """True when a deterministic budget (not the clock) ended the solve."""
+        return self.stopped_by != "time"
 
     @property
     def solved(self) -> bool:
@@ -134,15 +150,19 @@ class PlanningProblem:
     def make_planner(self, name: str = "lqr_rrtstar", **params):
         return registry.make_planner(name, self.si, self.space, self.checker, **params)
 
-    def solve(self, planner: str = "lqr_rrtstar", time: float = 5.0, **params) -> PlanResult:
-        """Solve with a registry configuration (``registry.list_planners()``) for ``time`` seconds."""
+    def solve(self, planner: str = "lqr_rrtstar", time: float = 5.0, iterations: int | None = None,
+              **params) -> PlanResult:
+        """Solve with a registry configuration (``registry.list_planners()``) for ``iterations``
+        planner iterations (None: no count) and at most ``time`` seconds (see the module doc)."""
+        time = _positive_seconds(time)
         cfg = registry.load_config(planner)
         self.ss.clear()
         self.ss.setOptimizationObjective(registry.make_objective(cfg, self.si, self.space))
         p = self.make_planner(planner, **params)
         self.ss.setPlanner(p)
+        budget = IterationBudget(iterations)
         t0 = _time.perf_counter()
-        status = self.ss.solve(float(time))
+        status = self.ss.solve(budget.condition(time))
         elapsed = _time.perf_counter() - t0
         text = str(status)
         exact = text == "Exact solution"
@@ -157,7 +177,54 @@ class PlanningProblem:
         cost = path_cost(self.space, states) if states is not None else float("inf")
         tree = p.n if ours else _ompl_tree_size(p)
         progress = p.progress() if ours else {}
-        return PlanResult(cfg.name, text, exact, states, cost, elapsed, tree, traj, progress)
+        stopped_by = "iterations" if budget.spent else ("time" if elapsed >= time else "planner")
+        return PlanResult(cfg.name, text, exact, states, cost, elapsed, tree, traj, progress, budget.count, stopped_by)
+
+
+class IterationBudget:
+    """A counting termination condition: true from its ``limit``-th evaluation on (None: never).
+    LQR-RRT* evaluates the condition once per iteration (``while not ptc(): iterate()``), so do
+    OMPL's tree planners in their main loop: the count is a deterministic iteration budget.
+    :meth:`condition` ORs it with a wall-clock cap (OMPL's timed condition, evaluated inline)."""
+
+    def __init__(self, limit: int | None):
+        if limit is not None and not _whole_positive(limit):
+            raise InputError("iterations", limit, "must be a whole number of planner iterations >= 1, or None")
+        self.limit = None if limit is None else int(limit)
+        self.count = 0
+
+    @property
+    def spent(self) -> bool:
+        return self.limit is not None and self.count >= self.limit
+
+    def __call__(self) -> bool:
+        if self.spent:
+            return True
+        self.count += 1
+        return False
+
+    def condition(self, seconds: float) -> ob.PlannerTerminationCondition:
+        """This budget OR ``seconds`` of wall clock. The count runs without a limit too (it is
+        :attr:`PlanResult.iterations`). No period argument: evaluated on the planner's own thread,
+        at every call (deterministic)."""
+        timed = ob.timedPlannerTerminationCondition(float(seconds))
+        return ob.plannerOrTerminationCondition(ob.PlannerTerminationCondition(self), timed)
+
+
+def _whole_positive(value) -> bool:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return False
+    return bool(np.isfinite(value) and value >= 1 and int(value) == value)
+
+
+def _positive_seconds(value) -> float:
+    try:
+        seconds = float(value)
+    except (TypeError, ValueError):
+        raise InputError("time", value, "must be a number of seconds") from None
+    if not (np.isfinite(seconds) and seconds > 0):
+        raise InputError("time", value, "must be a finite number of seconds > 0")
+    return seconds
 
 
 def _ompl_tree_size(planner) -> int:
