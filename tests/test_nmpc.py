@@ -114,6 +114,22 @@ def test_time_limit_gives_timeout_status(plant, reference):
     assert np.all(np.isfinite(u)) and LIMITS.contains(u)
 
 
+def test_wall_clock_guard_inside_the_solver_returns_its_iterate_or_the_fallback(plant, reference):
+    """ipopt stopped by its own max_wall_time (the real-time guard): the step is a flagged
+    "timeout" that still flies a bounded input: the iterate if it meets the constraints, else the
+    fallback; a solver that finishes inside the guard is not flagged."""
+    ctrl = controller("nmpc-ipopt", plant, max_time=1e-4)
+    ctrl.reset(reference, np.zeros(6))
+    u, info = ctrl.step(0.0, np.zeros(6))
+    assert info.status == "timeout" and "time_guard" in info.flags and "WallTime" in info.message
+    assert ("best_iterate" in info.flags) != any(f in info.flags for f in ("shifted_plan", "lqr"))
+    assert np.all(np.isfinite(u)) and LIMITS.contains(u)
+    relaxed = controller("nmpc-ipopt", plant, max_time=30.0)
+    relaxed.reset(reference, np.zeros(6))
+    _, info = relaxed.step(0.0, np.zeros(6))
+    assert info.status == "ok" and "time_guard" not in info.flags
+
+
 def test_warm_start_is_the_shifted_solution(plant, reference):
     ctrl = controller("nmpc-ms", plant)
     x0 = np.zeros(6)

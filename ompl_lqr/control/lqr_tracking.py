@@ -24,7 +24,9 @@ class LQRTracking(Controller):
 
     name = "lqr"
 
-    def __init__(self, system, *, clip: bool = True, **settings):
+    def __init__(self, system, *, clip: bool = True, max_time: float | None = None, **settings):
+        # max_time (the real-time guard every controller takes, realtime.py) is not needed: a step is
+        # a few matrix products with gains computed in reset()
         self.problem = tracking_problem(system, **settings)
         self.dt = self.problem.dt
         self.clip = bool(clip)

@@ -173,13 +173,15 @@ class SparseQPLayout:
 class LTVMPC(Controller):
     """LTV-MPC on OSQP. Settings: the common ones of :func:`tracking_problem` plus ``horizon`` (10)
     , ``osqp`` (a dict of OSQP settings merged over :data:`DEFAULT_OSQP`; ``time_limit`` [s]
-    makes over-long solves report "timeout") and ``keepout_margin`` (the linearised keep-outs ask
+    makes over-long solves report "timeout"), ``max_time`` (the real-time guard: OSQP's
+    ``time_limit`` unless ``osqp`` gives one) and ``keepout_margin`` (the linearised keep-outs ask
     for h >= margin instead of h >= 0: room for the linearisation and OSQP's tolerance)."""
 
     name = "ltv-mpc"
 
     def __init__(self, system, *, horizon: int = 10, osqp: dict | None = None, keepout_margin: float = 0.02,
-                 slack_penalty: float = SLACK_PENALTY, slack_max: float = SLACK_MAX, **settings):
+                 slack_penalty: float = SLACK_PENALTY, slack_max: float = SLACK_MAX, max_time: float | None = None,
+                 **settings):
         if int(horizon) < 1:
             raise InputError("horizon", horizon, "must be >= 1 stage")
         if not (np.isfinite(keepout_margin) and keepout_margin >= 0):
@@ -195,7 +197,10 @@ class LTVMPC(Controller):
         self.N = int(horizon)
         p = self.problem
         self.layout = SparseQPLayout(p.nx, p.nu, self.N, len(p.keepouts), p.keepouts.position)
-        self.osqp_settings = {**DEFAULT_OSQP, **(osqp or {})}
+        if max_time is not None and not (np.isfinite(max_time) and max_time > 0):
+            raise InputError("max_time", max_time, "a positive number of seconds, or None")
+        # max_time: the wall-clock guard (realtime.py), OSQP's own time_limit unless osqp= sets one
+        self.osqp_settings = {**DEFAULT_OSQP, **({"time_limit": float(max_time)} if max_time else {}), **(osqp or {})}
         self.solver = None
         self.grid = None
         self._QN = None
@@ -312,11 +317,24 @@ class LTVMPC(Controller):
         else:
             u = self._fallback(k, x, info, res.info.status)
             info.status = "timeout" if status == osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED else "fallback"
+            if info.status == "timeout":
+                info.flags.append("time_guard")
         if len(p.keepouts):
             times = t + self.dt * np.arange(self.N + 1)
             pred = info.predicted_states if info.predicted_states is not None else xr
             info.constraints["keepout_now"] = p.keepouts.min_value(x, t)
             info.constraints["min_keepout"] = p.keepouts.min_value(pred[1:], times[1:])
+        info.solve_time = time.perf_counter() - start
+        return u, info
+
+    def step_failed(self, t: float, x, kind: str) -> tuple[np.ndarray, StepInfo]:
+        """The step as if OSQP had failed with ``kind`` ("nan", "timeout", "infeasible"; fault
+        injection, :mod:`.faults`): no solve, the fallback below."""
+        start = time.perf_counter()
+        x = as_array(x, "x", (self.problem.nx,))
+        k = self.grid.index(t)
+        info = StepInfo(status="timeout" if kind == "timeout" else "fallback", flags=[f"injected_{kind}"])
+        u = self._fallback(k, x, info, f"injected {kind}")
         info.solve_time = time.perf_counter() - start
         return u, info
 

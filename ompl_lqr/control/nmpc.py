@@ -24,7 +24,11 @@ stopped at the iteration limit that meets the constraints to ``feasibility_tol``
 Warm start: the previous solution shifted by one stage (last stage repeated) and its multipliers.
 On a failure (solver status, non-finite result, constraint violation) or a time-out the step uses the
 previous plan shifted by one more stage (flag "shifted_plan"); once the plan is used up, the LQR law
-about the reference, u = u_ref + K (x - x_ref) (flag "lqr"). The status says which.
+about the reference, u = u_ref + K (x - x_ref) (flag "lqr"). The status says which. ``max_time`` is
+a wall-clock guard (:mod:`.realtime`): passed to the solver's own limit where it has one (alpaqa,
+ipopt; a feasible iterate it stopped at is used: status "timeout", flags "time_guard",
+"best_iterate"), else checked after the solve (a late answer is not used). :meth:`step_failed`
+runs the failure path on purpose (fault injection, :mod:`.faults`).
 """
 from __future__ import annotations
 
@@ -313,12 +317,20 @@ class NonlinearMPC(Controller):
             accepted = usable and feasible and (converged or self.accept_inexact)
             if accepted and not converged:
                 info.flags.append("inexact")
-        timed_out = self.max_time is not None and elapsed > self.max_time
+        # the wall-clock guard: the solver's own limit stopped it (its iterate may still be usable), or
+        # a solver without one ran past max_time (its late answer is not used)
+        stopped_on_time = any(word in status_text.lower() for word in ("maxtime", "walltime", "time_limit"))
+        timed_out = stopped_on_time or (self.max_time is not None and elapsed > self.max_time)
         info.message = error or status_text
-        if accepted and not timed_out:
+        if timed_out:
+            info.flags.append("time_guard")
+        if accepted and (not timed_out or stopped_on_time):
             self._accept(w, res)
             u = w[nlp.u_index[0]]
             info.predicted_states = self._predicted(w, x)
+            if timed_out:
+                info.status = "timeout"
+                info.flags.append("best_iterate")
             return self.problem.inputs.clip(u), info
         info.status = "timeout" if timed_out else "fallback"
         if error:
@@ -326,6 +338,18 @@ class NonlinearMPC(Controller):
         elif not timed_out:
             info.flags.append("solver_failed" if not converged else "infeasible_solution")
         return self._fallback(t, x, Xr, Ur, info)
+
+    def step_failed(self, t: float, x, kind: str) -> tuple[np.ndarray, StepInfo]:
+        """The step as if the solver had failed with ``kind`` ("nan", "timeout", "infeasible"; fault
+        injection, :mod:`.faults`): no solve, the controller's own failure path (shifted plan, LQR)."""
+        entered = time.perf_counter()
+        x = as_array(x, "x", (self.problem.nx,))
+        _, Xr, Ur = self.parameter(t, x)
+        info = StepInfo(status="timeout" if kind == "timeout" else "fallback", flags=[f"injected_{kind}"],
+                        message=f"injected solver fault: {kind}")
+        u, info = self._fallback(t, x, Xr, Ur, info)
+        info.solve_time = time.perf_counter() - entered
+        return u, info
 
     def _accept(self, w, res):
         self.w = w

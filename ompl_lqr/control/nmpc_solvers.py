@@ -107,8 +107,12 @@ class _Nlpsol(SolverBackend):
     def options(self, nlp: Nlp) -> dict:
         raise NotImplementedError
 
+    def extra_options(self) -> dict:
+        """The settings' ``options`` as this solver takes them (merged over :meth:`options`)."""
+        return self.settings.options
+
     def build(self, nlp: Nlp, P_N: np.ndarray, scaling_point=None):
-        opts = merge_options(self.options(nlp), self.settings.options)
+        opts = merge_options(self.options(nlp), self.extra_options())
         start = time.perf_counter()
         S = ca.nlpsol(self.settings.label.replace("-", "_") + "_solver", self.plugin, nlp.nlp, opts)
         log.debug("%s: built %s (%s, %d variables, %d constraints) in %.2f s", self.settings.label, self.plugin,
@@ -127,6 +131,13 @@ class AlpaqaPlugin(_Nlpsol):
         if s.max_time is not None:
             alm["max_time"] = float(s.max_time)
         return {**_QUIET, "alpaqa": {"alm": alm, "panoc": {"max_iter": 2000}, "lbfgs": {"memory": 50}}}
+
+    def extra_options(self) -> dict:
+        # the compiled PANOC back-end's option groups (alm, panoc, lbfgs) mean the same here: the
+        # plugin takes them under "alpaqa" (so the fallback honours the same iteration caps)
+        extra = dict(self.settings.options)
+        groups = {k: extra.pop(k) for k in ("alm", "panoc", "lbfgs") if k in extra}
+        return merge_options(extra, {"alpaqa": groups}) if groups else extra
 
 
 class Ipopt(_Nlpsol):

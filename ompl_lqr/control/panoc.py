@@ -76,8 +76,9 @@ class PanocSolver:
         alm = {"tolerance": tol, "dual_tolerance": min(tol, 1e-3), **opts["alm"]}
         if max_iter is not None:
             alm["max_iter"] = int(max_iter)
-        if max_time is not None:
+        if max_time is not None:   # the wall-clock guard (realtime.py): the ALM's and every inner solve's
             alm["max_time"] = datetime.timedelta(seconds=float(max_time))
+            opts["panoc"] = {**opts["panoc"], "max_time": datetime.timedelta(seconds=float(max_time))}
         self.options = {**opts, "alm": alm}
         self.solver = alpaqa.ALMSolver(alpaqa.ALMParams(**alm),
                                        alpaqa.PANOCSolver(alpaqa.PANOCParams(**opts["panoc"]),

@@ -9,6 +9,13 @@ is added before it reaches the plant.
 A controller that raises, returns a non-finite input or reports "failed" does not stop the run: the
 step is flagged and the fallback input is used (``fallback``: a Controller, or by default the
 reference input at that time, saturated). Everything lands in the :class:`SimulationLog`.
+
+Real time (:mod:`.realtime`): the simulator measures each ``controller.step`` call; a call longer
+than ``deadline`` (default: the control period) is a deadline miss. With ``delay`` (a
+:class:`~.realtime.ComputationDelay`) the input computed at t_k reaches the plant at t_k + L; the
+previous one holds until then, and a missed step's input never lands: the fallback's input is
+used instead (flags "deadline_miss", "simulator_fallback"). ``faults`` (a :class:`~.faults.FaultPlan`) adds actuator degradation, impulses
+and state noise, each flagged on the steps it touches.
 """
 from __future__ import annotations
 
@@ -28,6 +35,8 @@ from ..errors import InputError
 from ..trajectory import Trajectory
 from .base import Controller, InputBox, StepInfo
 from .constraints import EllipsoidConstraints
+from .faults import FaultPlan
+from .realtime import ComputationDelay
 from .reference import check_timed
 
 log = logging.getLogger(__name__)
@@ -35,11 +44,13 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class SimulationLog:
-    """Per-step record of a closed-loop run: states x[0..K], inputs u[0..K-1] (as applied to the
-    plant, before the disturbance), commanded inputs, solve times [s], iterations, statuses, flags,
-    messages, named constraint margins (NaN where a step did not report one), the plant's true
-    keep-out margin ``keepout_margin`` (min over obstacles of (p-c)'P(p-c) - 1 at x[k]) and the
-    reference sampled at the same times."""
+    """Per-step record of a closed-loop run: states x[0..K], inputs u[0..K-1] (acting on the plant
+    at t_k, before the disturbance: with a computation delay, the one still held from the step
+    before), commanded inputs (the controller's raw output at step k), solve times [s] (the
+    controller's own), computation times [s] (the simulator's clock around each step call: what the
+    deadline is checked against), iterations, statuses, flags, messages, named constraint margins
+    (NaN where a step did not report one), the plant's true keep-out margin ``keepout_margin`` (min
+    over obstacles of (p-c)'P(p-c) - 1 at x[k]) and the reference sampled at the same times."""
 
     controller: str
     t: np.ndarray
@@ -56,6 +67,7 @@ class SimulationLog:
     keepout_margin: np.ndarray
     meta: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)   # named parts of the solve time per step [s]
+    compute_time: np.ndarray | None = None        # wall time of each controller.step call [s]
 
     @property
     def steps(self) -> int:
@@ -81,7 +93,9 @@ class SimulationLog:
             "flagged_steps": self.flagged_steps().tolist()[:50],
             "flag_counts": dict(Counter(f for fl in self.flags for f in fl)),
             "solve_time_ms": {"median": _stat(np.median, st), "mean": _stat(np.mean, st),
-                              "p95": _stat(lambda a: np.percentile(a, 95), st), "max": _stat(np.max, st)},
+                              "p95": _stat(lambda a: np.percentile(a, 95), st),
+                              "p99": _stat(lambda a: np.percentile(a, 99), st), "max": _stat(np.max, st)},
+            "realtime": self.realtime(),
             "timings_ms": {k: {"median": _stat(np.median, v * 1e3), "p95": _stat(lambda a: np.percentile(a, 95), v * 1e3)}
                            for k, v in self.timings.items()},
             "iterations": {"mean": _stat(np.mean, self.iterations), "max": _stat(np.max, self.iterations)},
@@ -92,7 +106,21 @@ class SimulationLog:
             "max_abs_input": np.abs(self.u).max(axis=0).tolist() if self.u.size else [],
         }
         out.update({k: v for k, v in self.meta.items() if isinstance(v, (str, int, float, bool))})
+        if self.meta.get("faults"):
+            out["faults"] = self.meta["faults"]
         return out
+
+    def realtime(self) -> dict:
+        """Deadline misses and computation times (:func:`~.realtime.deadline_report`), the delay
+        model, and whether the run is bit-reproducible (fixed delay, no miss, no guard bound)."""
+        from .realtime import deadline_report
+
+        compute = self.compute_time if self.compute_time is not None else self.solve_time
+        rep = deadline_report(compute, self.meta.get("deadline"), self.flags)
+        rep["delay"] = self.meta.get("delay", "none")
+        rep["reproducible"] = bool(self.meta.get("delay_reproducible", True) and rep["misses"] == 0
+                                   and rep["time_guard_steps"] == 0)
+        return rep
 
     def to_trajectory(self) -> Trajectory:
         """The flown trajectory (kind "flown"); the last input row repeats the last applied input."""
@@ -112,6 +140,8 @@ class SimulationLog:
                   "status": np.array(self.status, dtype=str), "keepout_margin": self.keepout_margin,
                   "flags": np.array([",".join(f) for f in self.flags], dtype=str),
                   "messages": np.array(self.messages, dtype=str)}
+        if self.compute_time is not None:
+            arrays["compute_time"] = self.compute_time
         arrays.update({f"constraint_{k}": v for k, v in self.constraints.items()})
         arrays.update({f"timing_{k}": v for k, v in self.timings.items()})
         with atomic_path(paths["log"]) as tmp:
@@ -128,7 +158,8 @@ class SimulationLog:
             timings = {k[len("timing_"):]: d[k] for k in d.files if k.startswith("timing_")}
             return cls(controller, d["t"], d["x"], d["u"], d["u_commanded"], d["x_reference"], d["solve_time"],
                        d["iterations"], d["status"].tolist(), [f.split(",") if f else [] for f in d["flags"].tolist()],
-                       d["messages"].tolist(), cons, d["keepout_margin"], timings=timings)
+                       d["messages"].tolist(), cons, d["keepout_margin"], timings=timings,
+                       compute_time=d["compute_time"] if "compute_time" in d.files else None)
 
 
 def _stat(fn, arr) -> float:
@@ -153,7 +184,8 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
              dt: float | None = None, substeps: int = 10, saturate: bool = True, limits=None,
              disturbance: Callable | np.ndarray | None = None, state_noise=None,
              rng: np.random.Generator | None = None, keepouts=None, fallback: Controller | None = None,
-             progress: Callable[[int, int], None] | None = None) -> SimulationLog:
+             progress: Callable[[int, int], None] | None = None, delay: ComputationDelay | None = None,
+             deadline: float | None = None, faults: FaultPlan | None = None) -> SimulationLog:
     """Fly ``reference`` with ``controller`` on ``plant``; see the module docstring.
 
     ``x0`` defaults to the reference's first state; ``duration`` to the reference's; ``dt`` to the
@@ -161,7 +193,9 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
     ``disturbance``: a constant (nu,) generalised force or ``d(t, x) -> (nu,)``. ``state_noise``:
     standard deviations (scalar or (nx,)) of Gaussian noise on the state the controller sees, drawn
     from ``rng``. ``keepouts``: an EllipsoidSet (or EllipsoidConstraints) to log the true margins
-    against.
+    against. ``delay``: the computation-delay model (None: inputs act at once); ``deadline``: the
+    step deadline [s] (default ``dt``); ``faults``: injected plant-side faults (the solver faults
+    are the controller's: :meth:`FaultPlan.wrap`).
     """
     check_timed(reference)
     nx, nu = plant.nx, plant.nu
@@ -176,17 +210,16 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
     duration = reference.duration if duration is None else float(duration)
     if not (np.isfinite(duration) and duration > 0):
         raise InputError("duration", duration, "must be positive")
+    deadline = dt if deadline is None else float(deadline)
+    if not (np.isfinite(deadline) and deadline > 0):
+        raise InputError("deadline", deadline, "must be a positive number of seconds")
     n_steps = int(np.ceil(duration / dt - 1e-9))
     x = reference.x[0].copy() if x0 is None else as_array(x0, "x0", (nx,)).copy()
     box = InputBox.from_limits(getattr(plant, "limits", None) if limits is None else limits, nu)
     keep = keepouts if isinstance(keepouts, EllipsoidConstraints) else EllipsoidConstraints(keepouts)
-    noise = None
-    if state_noise is not None:
-        noise = np.broadcast_to(as_array(state_noise, "state_noise"), (nx,)).copy()
-        if np.any(noise < 0):
-            raise InputError("state_noise", state_noise, "standard deviations must be >= 0")
-        if rng is None:
-            raise InputError("rng", rng, "state noise needs a seeded numpy Generator")
+    faults = faults if faults is not None else FaultPlan()
+    layout = getattr(plant, "layout", None)
+    noise, rng = _noise(state_noise, rng, faults, plant)
     disturb = _disturbance(disturbance, nu)
     backup = fallback if fallback is not None else ReferenceFallback(reference)
     if fallback is not None:
@@ -197,15 +230,20 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
     xs = np.empty((n_steps + 1, nx))
     us = np.empty((n_steps, nu))
     ucmd = np.full((n_steps, nu), np.nan)
-    solve, iters = np.zeros(n_steps), np.zeros(n_steps, dtype=int)
+    solve, compute, iters = np.zeros(n_steps), np.zeros(n_steps), np.zeros(n_steps, dtype=int)
     status, flags, messages, cons, timings = [], [], [], {}, {}
     xs[0] = x
     controller.reset(reference, x)
-    h = dt / int(substeps)
+    commit = getattr(controller, "commit", None)
+    held = box.clip(reference.input_at(t0))           # what the actuators hold before the first input lands
+    if delay is not None and commit is not None:
+        commit(held)
     for k in range(n_steps):
         t = ts[k]
         seen = x + rng.normal(size=nx) * noise if noise is not None else x
+        start = time.perf_counter()
         u, info = _safe_step(controller, t, seen)
+        compute[k] = time.perf_counter() - start
         ucmd[k] = u if u is not None else np.nan
         if info.status == "failed" or u is None or not np.all(np.isfinite(u)):
             if "non_finite_input" not in info.flags and u is not None and not np.all(np.isfinite(u)):
@@ -214,12 +252,25 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
             info.flags.append("simulator_fallback")
             if info.status == "ok":
                 info.status = "failed"
+        plant_box, degraded = faults.limits(t, box, layout)
+        if degraded:
+            info.flags.append("actuator_degraded")
+        if noise is not None:
+            info.flags.append("injected_noise")
+        if compute[k] > deadline:
+            info.flags.append("deadline_miss")
+            if delay is not None and "simulator_fallback" not in info.flags:
+                # the late input never lands: the executive flies the fallback's input instead
+                u = _backup_input(backup, t, seen, info, nu)
+                info.flags.append("simulator_fallback")
         if saturate:
-            clipped = box.clip(u)
+            clipped = plant_box.clip(u)
             if np.any(clipped != u):
                 info.flags.append("saturated")
             u = clipped
-        us[k] = u
+        impulse = faults.force(t, dt, nu)
+        if impulse is not None:
+            info.flags.append("injected_impulse")
         solve[k], iters[k] = info.solve_time, info.iterations
         status.append(info.status)
         flags.append(list(info.flags))
@@ -228,11 +279,17 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
             cons.setdefault(name, np.full(n_steps, np.nan))[k] = value
         for name, value in info.timings.items():
             timings.setdefault(name, np.full(n_steps, np.nan))[k] = value
-        if info.status != "ok":
-            log.info("step %d (t = %.2f s): %s %s %s", k, t, info.status, info.flags, info.message)
-        u_plant = u + disturb(t, x) if disturb is not None else u
-        for _ in range(int(substeps)):
-            x = rk4_step(plant.f, x, u_plant, h)
+        if info.status != "ok" or "deadline_miss" in info.flags:
+            log.debug("step %d (t = %.2f s): %s %s %s", k, t, info.status, info.flags, info.message)
+        extra = disturb(t, x) if disturb is not None else 0.0
+        if impulse is not None:
+            extra = extra + impulse
+        latency = 0.0 if delay is None else delay.latency_for(dt, compute[k])
+        us[k] = held if latency > 0 else u
+        x = _integrate(plant, x, [(latency, held), (dt - latency, u)], extra, dt / int(substeps))
+        held = u
+        if delay is not None and commit is not None:
+            commit(held)
         if not np.all(np.isfinite(x)):
             raise InputError("simulation", k, "the plant state became NaN/inf (unstable run or bad input)")
         xs[k + 1] = x
@@ -243,14 +300,50 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
     margin = np.array([keep.min_value(xs[k], ts[k]) for k in range(n_steps + 1)]) if len(keep) \
         else np.full(n_steps + 1, np.inf)
     meta = {"reference_kind": reference.kind, "dt": dt, "substeps": int(substeps), "saturate": bool(saturate),
-            "fallback": getattr(backup, "name", type(backup).__name__)}
+            "fallback": getattr(backup, "name", type(backup).__name__), "deadline": deadline,
+            "delay": "none" if delay is None else delay.describe(dt),
+            "delay_reproducible": delay is None or delay.reproducible}
+    if faults.active:
+        meta["faults"] = faults.describe()
     for key in ("robot", "scene"):
         if key in reference.meta:
             meta[key] = reference.meta[key]
     if hasattr(plant, "layout"):
         meta.update(state_names=plant.layout.state_names(), input_names=plant.layout.input_names())
     return SimulationLog(getattr(controller, "name", type(controller).__name__), ts, xs, us, ucmd, x_ref, solve,
-                         iters, status, flags, messages, cons, margin, meta, timings)
+                         iters, status, flags, messages, cons, margin, meta, timings, compute)
+
+
+def _integrate(plant, x: np.ndarray, pieces, extra, h: float) -> np.ndarray:
+    """RK4 over consecutive (duration, input) pieces with steps of at most ``h`` (+ ``extra``, the
+    disturbance force, on every piece)."""
+    for duration, u in pieces:
+        if duration <= 1e-12:
+            continue
+        n = max(1, int(np.ceil(duration / h - 1e-9)))
+        u_plant = u + extra
+        for _ in range(n):
+            x = rk4_step(plant.f, x, u_plant, duration / n)
+    return x
+
+
+def _noise(state_noise, rng, faults: FaultPlan, plant):
+    """(std vector or None, generator): the caller's ``state_noise`` and the fault plan's, combined
+    in quadrature; the fault plan's draws come from its own seeded stream."""
+    parts = []
+    if state_noise is not None:
+        given = np.broadcast_to(as_array(state_noise, "state_noise"), (plant.nx,)).copy()
+        if np.any(given < 0):
+            raise InputError("state_noise", state_noise, "standard deviations must be >= 0")
+        if rng is None:
+            raise InputError("rng", rng, "state noise needs a seeded numpy Generator")
+        parts.append(given)
+    if faults.noise.active:
+        parts.append(faults.noise.vector(plant))
+        rng = rng if rng is not None else faults.rng(2)
+    if not parts:
+        return None, rng
+    return np.sqrt(sum(p**2 for p in parts)), rng
 
 
 def _safe_step(controller: Controller, t: float, x: np.ndarray) -> tuple[np.ndarray | None, StepInfo]:
