@@ -8,12 +8,17 @@ from contextlib import contextmanager
 from pathlib import Path
 
 
+TEMP_MARK = ".tmp-"   # temporary files are ".<name>.tmp-<random><suffix>" (recognisable after a crash)
+
+
 @contextmanager
 def atomic_path(path: str | Path):
-    """Yield a temporary path next to ``path``; rename it over ``path`` only if the block succeeds."""
+    """Yield a temporary path next to ``path``; rename it over ``path`` only if the block succeeds
+    (on any error, a full disk included, the temporary file is removed). A process killed inside
+    the block leaves the temporary file: :func:`remove_stale_temps` clears it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TEMP_MARK}", suffix=path.suffix, dir=path.parent)
     os.close(fd)
     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; results should read like any written file
     try:
@@ -22,6 +27,17 @@ def atomic_path(path: str | Path):
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def remove_stale_temps(folder: str | Path) -> list[Path]:
+    """Delete the temporary files of :func:`atomic_path` under ``folder`` (left by a killed process;
+    call it only when no other process writes there). Returns what was removed."""
+    removed = []
+    for tmp in Path(folder).rglob(f".*{TEMP_MARK}*"):
+        if tmp.is_file():
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
 
 
 def _umask() -> int:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,7 +45,7 @@ def straight_plan(robot, scene, settings, *, seed):
                       waypoints=ref.x[[0, -1]], waypoint_times=np.array([0.0, ref.duration]))
 
 
-def perfect_track(robot, reference, x0, keepouts, settings, *, joint_targets=None):
+def perfect_track(robot, reference, x0, keepouts, settings, *, joint_targets=None, **_):
     """Flies the reference exactly (records the payload so the test can see when it was set)."""
     x = reference.x.copy()
     if joint_targets is not None:
@@ -113,7 +114,7 @@ def test_failed_leg_stops_cleanly_with_finished_legs_on_disk(tmp_path, astrobee,
 
 
 def test_clearance_violation_fails_the_leg(tmp_path, astrobee, small_scenario):
-    def through_the_printer(robot, reference, x0, keepouts, settings, *, joint_targets=None):
+    def through_the_printer(robot, reference, x0, keepouts, settings, *, joint_targets=None, **_):
         tracked = perfect_track(robot, reference, x0, keepouts, settings, joint_targets=joint_targets)
         tracked.flown.x[len(tracked.flown) // 2, :3] = small_scenario.printer.center
         return tracked
@@ -238,3 +239,144 @@ def test_controller_pool_reuses_per_payload_and_rebuilds_without_set_keepouts(mo
     a, ra = pool.get(astrobee, keep, old)
     b, rb = pool.get(astrobee, keep, old)
     assert a is not b and not ra and not rb and built[-1] == ("old", 0.0, None)   # fallback: rebuilt per leg
+
+
+# ---------------------------------------------------------------------------- faults of the run itself
+def _full_disk_after(monkeypatch, n_writes: int):
+    """Every atomic write after the first ``n_writes`` fails with ENOSPC once its data is written
+    (the temporary file exists, the rename never happens), as on a full disk."""
+    import contextlib
+    import errno
+
+    import ompl_lqr.atomic as atomic
+    import ompl_lqr.control.simulator as simulator
+    import ompl_lqr.mission.resume as resume
+    import ompl_lqr.trajectory as trajectory
+
+    real, count = atomic.atomic_path, []
+
+    @contextlib.contextmanager
+    def full(path):
+        with real(path) as tmp:
+            yield tmp
+            count.append(path)
+            if len(count) > n_writes:
+                raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    for module in (atomic, simulator, resume, trajectory):
+        monkeypatch.setattr(module, "atomic_path", full)
+    return count
+
+
+def test_full_disk_mid_mission_fails_the_run_and_leaves_no_temporary_files(tmp_path, astrobee, small_scenario,
+                                                                         monkeypatch):
+    from ompl_lqr.atomic import TEMP_MARK
+    from ompl_lqr.mission import runstate
+
+    writes = _full_disk_after(monkeypatch, 25)
+    result = AssemblyMission(small_scenario, tmp_path, robot=astrobee, planner=straight_plan, tracker=perfect_track,
+                             progress=False).run(report=True)
+    assert len(writes) > 25
+    assert result.status == "failed" and "No space left on device" in result.reason and result.report is None
+    assert not list(tmp_path.rglob(f".*{TEMP_MARK}*"))          # every failed write cleaned up after itself
+    assert not (tmp_path / "report.md").exists()
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["status"] != "complete"                      # the last summary that could be written ...
+    assert runstate.effective_status(on_disk) in ("stopped", "failed")   # ... never reads as running or complete
+    assert astrobee.payload == 0.0
+
+
+def test_full_disk_while_writing_the_report_is_not_complete(tmp_path, astrobee, monkeypatch):
+    import errno
+
+    import ompl_lqr.mission.report as report
+
+    def no_space(result, robot, out_dir):
+        raise OSError(errno.ENOSPC, "No space left on device", str(out_dir / "figures"))
+
+    monkeypatch.setattr(report, "write_figures", no_space)       # the disk fills up once the legs are flown
+    sc = Scenario.load().with_overrides(parts=1)
+    result = AssemblyMission(sc, tmp_path, robot=astrobee, planner=straight_plan, tracker=perfect_track,
+                             progress=False).run(report=True)
+    assert result.status == "failed" and "the report could not be written" in result.reason
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["report"] is None and summary["parts_placed"] == 1
+
+
+def test_faults_reach_the_tracker_on_the_mission_clock_and_the_payload_can_stay_unknown(tmp_path, astrobee):
+    """The scenario's faults: each leg's tracker gets the plan shifted to the leg's start (its
+    random stream the leg index) and the perturbed plant; with payload_known false the controllers'
+    model never sees the part's mass while the plant carries it."""
+    doc = Scenario.load().with_overrides(parts=1).to_dict()
+    doc["faults"] = {"seed": 3, "mismatch": {"mass": 0.1, "inertia": 0.1, "payload_known": False},
+                     "actuator": {"at": 5.0, "scale": 0.5}}
+    sc = Scenario.from_dict(doc)
+    seen = []
+
+    def watching(robot, reference, x0, keepouts, settings, *, plant=None, faults=None, **kw):
+        seen.append((faults, plant, robot.payload, plant.payload))
+        return perfect_track(robot, reference, x0, keepouts, settings, **kw)
+
+    mission = AssemblyMission(sc, tmp_path, robot=astrobee, planner=straight_plan, tracker=watching, progress=False)
+    result = mission.run()
+    assert result.status == "complete" and mission.plant is not astrobee
+    assert mission.plant.total_mass() == pytest.approx(1.1 * astrobee.total_mass())
+    for leg, (faults, plant, model_payload, true_payload) in zip(result.legs, seen):
+        assert faults.offset == pytest.approx(leg.t0) and faults.stream == leg.index and faults.seed == 3
+        assert plant is mission.plant and model_payload == 0.0
+        assert true_payload == (sc.part.mass if leg.kind == "to_place" else 0.0)
+        assert leg.payload_kg == true_payload
+    assert mission.plant.payload == 0.0 and astrobee.payload == 0.0
+
+
+@pytest.mark.slow
+def test_same_seed_gives_bit_identical_missions_in_separate_processes(tmp_path):
+    """`ompl-lqr assemble --parts 2` twice with the same seed, each in its own process: with the
+    default budgets (planner iterations, a fixed computation delay, iteration-capped solvers) the
+    trajectory files and the summaries (timing fields aside) are identical. A run whose wall-clock
+    guard bound or that missed a deadline (an overloaded machine) must say so, and then nothing may
+    differ before the first leg either run flagged."""
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parent.parent
+    outs = [tmp_path / "a", tmp_path / "b"]
+    for out in outs:
+        proc = subprocess.run([sys.executable, "-m", "ompl_lqr.cli", "-q", "--seed", "7", "assemble", "--parts", "2",
+                               "--out", str(out), "--no-progress"], cwd=root, capture_output=True, text=True,
+                              env={**os.environ, "PYTHONPATH": str(root)}, timeout=900)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+    a, b = (json.loads((out / "summary.json").read_text()) for out in outs)
+    assert a["reproducible"]["planning"] and b["reproducible"]["planning"]
+    flagged = [i for i, (la, lb) in enumerate(zip(a["legs"], b["legs"]))
+               if not (la["tracking"]["realtime"]["reproducible"] and lb["tracking"]["realtime"]["reproducible"])]
+    first_flagged = flagged[0] if flagged else len(a["legs"])
+    assert (first_flagged == len(a["legs"])) == (a["reproducible"]["all"] and b["reproducible"]["all"])
+    for la, lb in zip(a["legs"][:first_flagged], b["legs"][:first_flagged]):
+        assert la["files"] == lb["files"]
+        traj = {k: v for k, v in la["files"].items() if k in ("planned", "smoothed", "retimed", "flown")}
+        assert set(traj) >= {"flown", "retimed"}
+        for kind, rel in traj.items():            # bit for bit (zip time stamps aside: compare the arrays)
+            ta, tb = Trajectory.load(outs[0] / rel), Trajectory.load(outs[1] / rel)
+            for name in ("t", "x", "u"):
+                assert getattr(ta, name).tobytes() == getattr(tb, name).tobytes(), (la["name"], kind, name)
+            assert ta.meta == tb.meta
+        if "scene" in la["files"]:
+            assert (outs[0] / la["files"]["scene"]).read_text() == (outs[1] / lb["files"]["scene"]).read_text()
+        assert _untimed(la) == _untimed(lb)
+    if first_flagged == len(a["legs"]):
+        assert _untimed(a) == _untimed(b)
+
+
+TIMING_KEYS = {"wall_time_s", "planning_time_s", "postprocess_s", "build_time_s", "solve_time_ms", "timings_ms",
+               "compute_ms", "run", "realtime", "reused"}
+
+
+def _untimed(doc):
+    """A summary or leg dict without its timing fields (wall clock, solve and computation times)."""
+    if isinstance(doc, dict):
+        return {k: _untimed(v) for k, v in doc.items() if k not in TIMING_KEYS}
+    if isinstance(doc, list):
+        return [_untimed(v) for v in doc]
+    return doc

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from _nmpc_world import KEEP, LIMITS, drag_dynamics, drag_plant
-from ompl_lqr.control import Controller, StepInfo, make_controller
+from ompl_lqr.control import make_controller
 from ompl_lqr.control.faults import (ActuatorDegradation, FaultPlan, Impulses, ModelMismatch, SolverFaults,
                                      StateNoise, perturbed_robot)
 from ompl_lqr.control.reference import rest_to_rest_reference
@@ -15,21 +15,7 @@ from ompl_lqr.errors import InputError, SceneError
 from ompl_lqr.mission.scenario import Scenario
 from ompl_lqr.model.examples import double_integrator
 from ompl_lqr.model.limits import ActuatorLimits
-
-
-class Push(Controller):
-    """A constant input (what the actuators are asked for)."""
-
-    name = "push"
-
-    def __init__(self, u, dt=0.1):
-        self.u, self.dt = np.asarray(u, float), dt
-
-    def reset(self, reference, x0):
-        pass
-
-    def step(self, t, x):
-        return self.u.copy(), StepInfo()
+from test_simulator import ConstantInput as Push
 
 
 @pytest.fixture(scope="module")

@@ -81,3 +81,35 @@ def test_track_example_runs(monkeypatch, tmp_path, capsys):
                    run_name="__main__")
     out = capsys.readouterr().out
     assert "lqr" in out and "ltv-mpc" in out and (tmp_path / "track_example" / "flown_summary.json").is_file()
+
+
+def test_track_injects_the_faults_its_flags_name(trajectory_file, tmp_path, capsys):
+    out = tmp_path / "faults"
+    assert run_track(["--trajectory", str(trajectory_file), "--controller", "ltv-mpc", "--out", str(out),
+                      "--settle", "0", "--scene", "none", "--solver-fault", "infeasible@3,4", "--degrade", "2.0:0.5",
+                      "--mismatch", "0.2,-0.2", "--payload", "1.0", "--unknown-payload",
+                      "--impulse", "1.0:0.05,0,0"]) == 0
+    log = SimulationLog.load(out / "flown_log.npz")
+    assert [k for k, f in enumerate(log.flags) if "injected_infeasible" in f] == [3, 4]
+    assert [k for k, f in enumerate(log.flags) if "injected_impulse" in f] == [10]
+    assert all("actuator_degraded" in f for f in log.flags[20:]) and not any("actuator_degraded" in f for f in log.flags[:20])
+    summary = json.loads((out / "flown_summary.json").read_text())
+    assert summary["faults"]["mismatch"] == {"mass": 0.2, "inertia": -0.2, "payload_known": False}
+    assert summary["realtime"]["delay"] == "fixed 100 ms (one step late)" and summary["realtime"]["deadline_ms"] == 100.0
+    text = capsys.readouterr().out
+    assert "real time: delay fixed 100 ms" in text and "injected:" in text
+
+
+@pytest.mark.parametrize("flag, value, field", [
+    ("--solver-fault", "segfault:0.1", "faults.solver.kind"),
+    ("--solver-fault", "nan", "--solver-fault"),
+    ("--solver-fault", "nan:2", "faults.solver.probability"),
+    ("--degrade", "1.0:1.5", "faults.actuator.scale"),
+    ("--degrade", "soon", "--degrade"),
+    ("--mismatch", "-1.5", "faults.mismatch.mass"),
+    ("--impulse", "1.0:0.1,0", "--impulse"),
+    ("--delay", "later", "--delay"),
+])
+def test_bad_fault_and_realtime_flags_name_the_field(trajectory_file, tmp_path, flag, value, field):
+    with pytest.raises(InputError, match=field):
+        run_track(["--trajectory", str(trajectory_file), "--out", str(tmp_path), "--scene", "none", flag, value])

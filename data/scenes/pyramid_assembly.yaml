@@ -48,7 +48,8 @@ approach:
 
 planner:
   name: lqr_rrtstar
-  time_per_leg: 1.0        # planning budget per leg [s]; doubled on a retry
+  iterations_per_leg: 500  # planning budget per leg: LQR-RRT* iterations (the same tree on any load); doubled on a retry
+  time_per_leg: 30.0       # wall-clock cap per leg [s] (rarely binds; the budget itself if iterations_per_leg: null)
   retries: 2
   smoothing: true          # shortcut the planner's path (OMPL PathSimplifier, densely re-checked)
   retime:                  # LQR re-timing of the smoothed path (Q = I, R = input_weight I)

@@ -13,6 +13,15 @@ Per controller: per-step time of ``controller.step`` (median, mean, p95, max) [m
 worst NLP/QP constraint violation the controller reported, minimum keep-out margin of the flown
 plant states ((p-c)'P(p-c) - 1 >= 0 is free), steps inside a keep-out, RMS / max position error and
 RMS joint error against the reference, and how many steps were not "ok".
+
+Real time (:mod:`ompl_lqr.control.realtime`, the default): each input reaches the plant one control
+step after the measurement it was computed from (a fixed latency: the run does not depend on the
+machine's load), every controller is delay-compensated (it predicts the state at the time its input
+lands) and gets its time budget (deterministic iteration caps + a wall-clock guard of half the
+deadline); the deadline is the 100 ms period and the table counts deadline misses (steps whose
+``controller.step`` took longer), their computation-time p99 and max, and the steps where the
+wall-clock guard bound. ``delay=None, budgets=False`` gives the old instant-input, unbudgeted run.
+The ipopt baseline (:data:`OFFLINE`) is always flown that way: it cannot meet the deadline.
 """
 from __future__ import annotations
 
@@ -25,6 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import write_json, write_text
+from ..control.nmpc_solvers import merge_options
+from ..control.realtime import ComputationDelay
 from ..errors import InputError
 from ..trajectory import Trajectory
 
@@ -39,8 +50,11 @@ CONTROLLERS = {
     "ltv-mpc": ("ltv-mpc", {}),
     "lqr": ("lqr", {}),
 }
+# the offline baseline: flown without the real-time model (instant inputs, no budget; its misses
+# are still counted): one ipopt iteration on the interpreted problem takes longer than the 100 ms period
+OFFLINE = ("ipopt-ss",)
 DESCRIPTIONS = {
-    "ipopt-ss": "CasADi + ipopt, single shooting, exact Hessian, interpreted model (baseline)",
+    "ipopt-ss": "CasADi + ipopt, single shooting, exact Hessian, interpreted model (offline baseline: no real-time model)",
     "panoc-ss": "PANOC + ALM (alpaqa package, compiled problem, scaled inputs), single shooting (the paper's)",
     "sqp-hpipm-ms": "sqpmethod + HPIPM, multiple shooting, Gauss-Newton",
     "rti": "real-time iteration (1 linearisation + 1 HPIPM QP per step)",
@@ -50,6 +64,7 @@ DESCRIPTIONS = {
 
 DT = 0.1
 DURATION = 20.0
+REALTIME = ComputationDelay()      # one control step late (fixed: reproducible)
 GRASP = np.pi / 4
 # (centre, semi-axes) on the base position: the reference grazes the first four (min of
 # (p-c)'P(p-c) along it 0.85-0.90) and passes the fifth at 1.10.
@@ -135,28 +150,41 @@ class BenchResult:
                 "max_position_error_m": s["position_error_m"]["max"],
                 "rms_joint_error_rad": s.get("rms_joint_error_rad", float("nan")),
                 "not_ok_steps": sum(v for k, v in s["status_counts"].items() if k != "ok"),
+                "deadline_misses": s["realtime"]["misses"], "compute_p99_ms": s["realtime"]["compute_ms"]["p99"],
+                "compute_max_ms": s["realtime"]["compute_ms"]["max"],
+                "time_guard_steps": s["realtime"]["time_guard_steps"], "delay": s["realtime"]["delay"],
+                "offline": self.label in OFFLINE,
+                "reproducible": s["realtime"]["reproducible"],
                 "status_counts": s["status_counts"], "flag_counts": s["flag_counts"]}
 
 
 def run_one(label: str, robot, ref: Trajectory, keep, steps: int, substeps: int = 10,
-            settings: dict | None = None) -> BenchResult:
-    """Build controller ``label`` (a key of :data:`CONTROLLERS`) and fly ``steps`` steps."""
+            settings: dict | None = None, delay=REALTIME, budgets: bool = True) -> BenchResult:
+    """Build controller ``label`` (a key of :data:`CONTROLLERS`) and fly ``steps`` steps; ``delay``
+    (a ComputationDelay, None: instant inputs) and ``budgets`` (real-time iteration caps and guard)
+    as in the module doc."""
     from ..control import make_controller
+    from ..control.realtime import DelayCompensated, realtime_settings
     from ..control.simulator import simulate
 
     if label not in CONTROLLERS:
         raise InputError("controllers", label, f"expected some of {', '.join(CONTROLLERS)}")
     name, base = CONTROLLERS[label]
-    opts = {"dt": DT, "keepouts": keep, **base, **(settings or {})}
+    if label in OFFLINE:
+        delay, budgets = None, False
+    budget = realtime_settings(name, DT) if budgets else {}
+    opts = merge_options(merge_options(budget, {"dt": DT, "keepouts": keep, **base}), settings or {})
     if name == "lqr":
         opts.pop("keepouts")
     start = time.perf_counter()
     ctrl = make_controller(name, robot, **opts)
     ctrl.reset(ref, start_state(robot, ref))     # builds the solver (the simulator resets again: cached)
     build = time.perf_counter() - start
+    if delay is not None:
+        ctrl = DelayCompensated(ctrl, robot, delay.latency_for(DT, 0.0) if delay.reproducible else 0.0)
     log.info("bench-mpc: %s built in %.1f s, flying %d steps", label, build, steps)
     sim = simulate(robot, ctrl, ref, start_state(robot, ref), duration=steps * DT, dt=DT, substeps=substeps,
-                   keepouts=keep)
+                   keepouts=keep, delay=delay)
     summary = sim.summary()
     viol = sim.constraints.get("violation")
     summary["worst_violation"] = float(np.nanmax(viol)) if viol is not None and np.any(np.isfinite(viol)) else float("nan")
@@ -165,32 +193,38 @@ def run_one(label: str, robot, ref: Trajectory, keep, steps: int, substeps: int 
     return BenchResult(label, name, DESCRIPTIONS[label], build, summary)
 
 
-def run_benchmark(robot, labels=None, steps: int = 200, settings: dict | None = None) -> list[BenchResult]:
+def run_benchmark(robot, labels=None, steps: int = 200, settings: dict | None = None, delay=REALTIME,
+                  budgets: bool = True) -> list[BenchResult]:
     """Every controller in ``labels`` (default all of :data:`CONTROLLERS`) on the same run.
-    ``settings``: per-label extra controller settings."""
+    ``settings``: per-label extra controller settings; ``delay``, ``budgets``: :func:`run_one`."""
     labels = list(labels or CONTROLLERS)
     if int(steps) < 1:
         raise InputError("steps", steps, "need at least one step")
     if steps * DT > DURATION + 1e-9:
         raise InputError("steps", steps, f"the reference lasts {DURATION:g} s = {int(DURATION / DT)} steps")
     ref, keep = reference(robot), keepouts()
-    return [run_one(label, robot, ref, keep, int(steps), settings=(settings or {}).get(label)) for label in labels]
+    return [run_one(label, robot, ref, keep, int(steps), settings=(settings or {}).get(label), delay=delay,
+                    budgets=budgets) for label in labels]
 
 
 def markdown_table(results: list[BenchResult], steps: int) -> str:
     head = ("| controller | median ms | mean | p95 | max | iterations mean/max | worst violation | "
             "min keep-out margin | steps inside | RMS pos. error m | max pos. error m | RMS joint error rad | "
-            "steps not ok |")
-    lines = [head, "|" + "---|" * 13]
+            "steps not ok | deadline misses | compute p99 ms | compute max ms | guard bound |")
+    lines = [head, "|" + "---|" * 17]
     for r in results:
         x = r.row()
         lines.append(f"| {x['label']} (`{x['controller']}`) | {x['median_ms']:.2f} | {x['mean_ms']:.2f} | "
                      f"{x['p95_ms']:.2f} | {x['max_ms']:.2f} | {x['iterations_mean']:.1f}/{x['iterations_max']:.0f} | "
                      f"{_sci(x['worst_violation'])} | {x['min_keepout_margin']:.4f} | {x['keepout_violated_steps']} | "
                      f"{x['rms_position_error_m']:.4f} | {x['max_position_error_m']:.4f} | "
-                     f"{x['rms_joint_error_rad']:.4f} | {x['not_ok_steps']} |")
+                     f"{x['rms_joint_error_rad']:.4f} | {x['not_ok_steps']} | {x['deadline_misses']} | "
+                     f"{x['compute_p99_ms']:.2f} | {x['compute_max_ms']:.2f} | {x['time_guard_steps']} |")
     lines.append("")
-    lines.append(f"{steps} closed-loop steps of {DT:g} s; times are whole `controller.step` calls.")
+    online = [r.row()["delay"] for r in results if r.label not in OFFLINE]
+    lines.append(f"{steps} closed-loop steps of {DT:g} s; times are whole `controller.step` calls; deadline "
+                 f"{DT * 1e3:g} ms; computation delay: {online[0] if online else 'none'}"
+                 + (" (the offline baseline: none)" if len(online) < len(results) else "") + ".")
     lines += [f"- {r.label}: {r.description}" for r in results]
     return "\n".join(lines) + "\n"
 

@@ -17,24 +17,40 @@ def add_arguments(parser) -> None:
     parser.add_argument("--planner", default=None, metavar="NAME", help="named planner (planners/*.yaml)")
     parser.add_argument("--controller", default=None, metavar="NAME",
                         help="controller: nmpc | ltv-mpc | lqr (or any registered name)")
-    parser.add_argument("--time-per-leg", type=float, default=None, metavar="S", help="planning budget per leg [s]")
+    parser.add_argument("--iterations-per-leg", type=int, default=None, metavar="N",
+                        help="planning budget per leg in planner iterations (reproducible on any load; default: "
+                             "the scenario's, 500)")
+    parser.add_argument("--time-per-leg", type=float, default=None, metavar="S",
+                        help="wall-clock planning cap per leg [s]; given alone, the wall clock is the budget "
+                             "(not reproducible under load)")
+    parser.add_argument("--delay", default=None, metavar="MODEL",
+                        help="computation delay of the controller: step (one control step late, the default: "
+                             "reproducible), measured, none, or a fixed latency in seconds")
     parser.add_argument("--out", default="out/assemble", metavar="DIR", help="output folder (default out/assemble)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the stopped run in --out after its last finished leg (default: start clean)")
+    parser.add_argument("--status", action="store_true",
+                        help="only say whether the run in --out is running, finished or stopped, and exit")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args) -> int:
+    from ..mission import runstate
     from ..mission.assembly import AssemblyMission
-    from ..mission.report import write_outputs
     from ..mission.scenario import Scenario
 
-    scenario = Scenario.load(args.scenario).with_overrides(
-        parts=args.parts, planner=args.planner, controller=args.controller, time_per_leg=args.time_per_leg)
     out = Path(args.out)
+    if args.status:
+        print(runstate.describe(out))
+        doc = runstate.read_summary(out)
+        return 0 if doc is not None and doc["effective_status"] == "complete" else 1
+    scenario = Scenario.load(args.scenario).with_overrides(
+        parts=args.parts, planner=args.planner, controller=args.controller, time_per_leg=args.time_per_leg,
+        iterations_per_leg=args.iterations_per_leg, delay=args.delay)
     quiet = getattr(args, "quiet", False)
     start = time.perf_counter()
     mission = AssemblyMission(scenario, out, seed=args.seed, progress=not (quiet or args.no_progress))
-    result = mission.run()
-    outputs = write_outputs(result, mission.robot, out)
+    result = mission.run(resume=args.resume, report=True)
     wall = time.perf_counter() - start
     for leg in result.legs:
         if leg.status == "failed":
@@ -50,8 +66,21 @@ def run(args) -> int:
                                 ("carried part", _worst(result.legs, "part_m"))) if value is not None)
             print(f"  min clearance {worst:.3f} m ({bodies}); max placement error "
                   f"{max(errors) if errors else float('nan'):.4f} m (tolerance {scenario.checks.placement_tolerance:g} m)")
-        print(f"  report: {out / outputs['report']}" + (f", replay: {out / outputs['replay']}" if outputs["replay"] else ""))
+        rt = result.realtime()
+        print(f"  deadline misses {rt['misses']} (deadline {rt['deadline_ms']} ms, delay {rt['delay']}; computation "
+              f"p99 {_ms(rt['compute_ms']['p99'])}, max {_ms(rt['compute_ms']['max'])}); "
+              f"reproducible: {'yes' if result.reproducible()['all'] else 'no'}"
+              + (f"; resumed after {result.resumed_legs} legs" if result.resumed_legs else ""))
+        if result.report:
+            replay = out / "replay.html"
+            print(f"  report: {out / result.report}" + (f", replay: {replay}" if replay.is_file() else ""))
+    if result.status != "complete":
+        print(f"assembly {scenario.name}: {result.status}: {result.reason}", file=sys.stderr)
     return 0 if result.status == "complete" else 1
+
+
+def _ms(value) -> str:
+    return "-" if value is None else f"{value:.1f} ms"
 
 
 def _worst(legs, key: str):

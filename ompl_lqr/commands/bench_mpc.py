@@ -13,6 +13,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--controllers", default=",".join(CONTROLLERS),
                         help=f"comma-separated subset of {','.join(CONTROLLERS)} (default all)")
     parser.add_argument("--out", default="out/bench-mpc", help="output folder (default out/bench-mpc)")
+    parser.add_argument("--delay", default="step", metavar="MODEL",
+                        help="computation delay: step (one control step late, default: reproducible), measured "
+                             "(each step's computation time), a fixed latency in seconds, or none (instant inputs)")
+    parser.add_argument("--no-budgets", action="store_true",
+                        help="no real-time iteration caps or wall-clock guard (the solvers' own defaults)")
 
 
 def run(args) -> int:
@@ -23,9 +28,13 @@ def run(args) -> int:
     unknown = [c for c in labels if c not in mpc.CONTROLLERS]
     if not labels or unknown:
         raise InputError("--controllers", args.controllers, f"choose from {', '.join(mpc.CONTROLLERS)}")
+    from ..control.realtime import ComputationDelay
+
+    delay = ComputationDelay.parse(args.delay)
     robot = RobotModel.load(args.robot)
-    results = mpc.run_benchmark(robot, labels, steps=args.steps)
-    command = f"ompl-lqr bench-mpc --steps {args.steps} --controllers {','.join(labels)}"
+    results = mpc.run_benchmark(robot, labels, steps=args.steps, delay=delay, budgets=not args.no_budgets)
+    command = (f"ompl-lqr bench-mpc --steps {args.steps} --controllers {','.join(labels)} --delay {args.delay}"
+               + (" --no-budgets" if args.no_budgets else ""))
     paths = mpc.write_results(results, args.out, args.steps, command=command)
     print(mpc.markdown_table(results, args.steps))
     print(f"wrote {paths['markdown']} and {paths['json']}")

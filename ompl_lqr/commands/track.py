@@ -29,6 +29,25 @@ def add_arguments(parser) -> None:
     parser.add_argument("--payload", type=float, default=0.0, help="payload held at the end-effector [kg]")
     parser.add_argument("--noise", type=float, default=0.0, help="std of Gaussian state noise seen by the controller")
     parser.add_argument("--disturbance", default=None, help="constant body force on the base [N], e.g. 0.05,0,0")
+    rt = parser.add_argument_group("real time (docs/errors.md)")
+    rt.add_argument("--delay", default="step", metavar="MODEL",
+                    help="computation delay: step (inputs land one control step late, default), measured, none, "
+                         "or a fixed latency in seconds")
+    rt.add_argument("--deadline", type=float, default=None, metavar="S", help="step deadline [s] (default: --dt)")
+    rt.add_argument("--no-budgets", action="store_true", help="no real-time iteration caps or wall-clock guard")
+    fi = parser.add_argument_group("injected faults (the scenario's faults: section; docs/errors.md)")
+    fi.add_argument("--solver-fault", default=None, metavar="KIND[:P][@K,..]",
+                    help="solver fails (nan | timeout | infeasible) with probability P per step and/or at steps K, "
+                         "e.g. nan:0.1 or timeout@5,20")
+    fi.add_argument("--degrade", default=None, metavar="T[:SCALE[:INPUTS]]",
+                    help="from t = T s the force/torque limits x SCALE (default 0.5; INPUTS force,torque,joint_torque)")
+    fi.add_argument("--mismatch", default=None, metavar="MASS[,INERTIA]",
+                    help="plant masses x (1 + MASS), inertias x (1 + INERTIA) relative to the controller's model")
+    fi.add_argument("--unknown-payload", action="store_true",
+                    help="the --payload is on the plant only: the controller's model does not know it")
+    fi.add_argument("--impulse", action="append", default=[], metavar="T:JX,JY,JZ",
+                    help="an impulse [N s] on the base at t = T s (repeatable)")
+    fi.add_argument("--fault-seed", type=int, default=None, help="seed of the random faults (default: --seed)")
 
 
 def _floats(text: str | None, field: str, n: int | None = None) -> np.ndarray | None:
@@ -43,18 +62,61 @@ def _floats(text: str | None, field: str, n: int | None = None) -> np.ndarray | 
     return values
 
 
+def fault_section(args) -> dict:
+    """The ``faults:`` section (:mod:`ompl_lqr.mission.fault_specs`) the fault flags describe."""
+    doc: dict = {"seed": args.fault_seed if args.fault_seed is not None else max(int(args.seed), 0)}
+    if args.solver_fault:
+        text, steps = (args.solver_fault.split("@", 1) + [""])[:2]
+        kind, prob = (text.split(":", 1) + [None])[:2]
+        doc["solver"] = {"kind": kind.strip(), "steps": [int(v) for v in _floats(steps, "--solver-fault")]
+                         if steps else [], "probability": float(_floats(prob, "--solver-fault")[0]) if prob else 0.0}
+        if not prob and not steps:
+            raise InputError("--solver-fault", args.solver_fault, "give a probability (nan:0.1) and/or steps (nan@5,20)")
+    if args.degrade:
+        parts = args.degrade.split(":")
+        doc["actuator"] = {"at": float(_floats(parts[0], "--degrade")[0])}
+        if len(parts) > 1:
+            doc["actuator"]["scale"] = float(_floats(parts[1], "--degrade")[0])
+        if len(parts) > 2:
+            doc["actuator"]["inputs"] = [g.strip() for g in parts[2].split(",")]
+    if args.mismatch or args.unknown_payload:
+        values = _floats(args.mismatch, "--mismatch") if args.mismatch else np.zeros(1)
+        if values.size > 2:
+            raise InputError("--mismatch", args.mismatch, "expected MASS or MASS,INERTIA")
+        doc["mismatch"] = {"mass": float(values[0]), "inertia": float(values[-1] if values.size > 1 else 0.0),
+                           "payload_known": not args.unknown_payload}
+    if args.impulse:
+        times, impulses = [], []
+        for text in args.impulse:
+            when, _, vec = text.partition(":")
+            times.append(float(_floats(when, "--impulse")[0]))
+            impulses.append(tuple(_floats(vec, "--impulse", 3)))
+        if len(set(impulses)) > 1:
+            raise InputError("--impulse", args.impulse, "give the same impulse vector for every time")
+        doc["impulse"] = {"impulse": list(impulses[0]), "times": times}
+    return doc
+
+
 def run(args) -> int:
     from ..control import make_controller
+    from ..control.faults import perturbed_robot
+    from ..control.realtime import ComputationDelay, DelayCompensated, realtime_settings
     from ..control.reference import full_state_reference
     from ..control.simulator import simulate
+    from ..mission.fault_specs import FaultsSpec
     from ..model import RobotModel
     from ..scene.scene import Scene
     from ..viz.control_plots import plot_tracking
 
+    faults = FaultsSpec.from_dict(fault_section(args), "command-line fault flags").plan()
+    delay = ComputationDelay.parse(args.delay)
     reference = Trajectory.load(args.trajectory)
     robot = RobotModel.load(args.robot or reference.meta.get("robot", "astrobee_arm"))
+    mm = faults.mismatch
+    plant = perturbed_robot(robot, mm.mass, mm.inertia) if mm.active else robot
     if args.payload:
-        robot.set_payload(args.payload)
+        plant.set_payload(args.payload)
+        robot.set_payload(args.payload if mm.payload_known else 0.0)
     joints = _floats(args.joints, "--joints", robot.n_joints)
     reference = full_state_reference(reference, robot, joint_targets=joints)
     scene_name = args.scene if args.scene is not None else reference.meta.get("scene")
@@ -67,7 +129,12 @@ def run(args) -> int:
         settings["horizon"] = args.horizon
     if args.controller == "lqr":
         settings.pop("horizon", None)
-    controller = make_controller(args.controller, robot, **settings)
+    deadline = args.deadline if args.deadline is not None else args.dt
+    if not args.no_budgets:
+        settings = {**realtime_settings(args.controller, deadline), **settings}
+    controller = faults.wrap(make_controller(args.controller, robot, **settings))
+    if delay is not None and delay.reproducible:
+        controller = DelayCompensated(controller, robot, delay.latency_for(args.dt, 0.0))
     disturbance = None
     if args.disturbance is not None:
         disturbance = np.zeros(robot.nu)
@@ -83,10 +150,10 @@ def run(args) -> int:
         if k % max(1, n // 4) == 0:
             log.info("step %d / %d", k, n)
 
-    sim = simulate(robot, controller, reference, duration=duration, dt=args.dt, substeps=args.substeps,
+    sim = simulate(plant, controller, reference, duration=duration, dt=args.dt, substeps=args.substeps,
                    saturate=not args.no_saturation, disturbance=disturbance,
                    state_noise=args.noise if args.noise > 0 else None, rng=np.random.default_rng(args.seed),
-                   keepouts=ellipsoids, progress=progress)
+                   keepouts=ellipsoids, progress=progress, delay=delay, deadline=deadline, faults=faults)
     sim.meta.update(controller=args.controller, trajectory=str(args.trajectory), robot=robot.name,
                     scene=str(scene_name) if scene is not None else "none", seed=args.seed)
     paths = sim.save(args.out, stem="flown")
@@ -100,6 +167,10 @@ def run(args) -> int:
           f"statuses {s['status_counts']}"
           + (f"; min keep-out margin {s['min_keepout_margin']:.3f} ({s['keepout_violated_steps']} steps inside)"
              if margin is not None else ""))
+    rt = s["realtime"]
+    print(f"real time: delay {rt['delay']}, deadline {rt['deadline_ms']:g} ms, {rt['misses']} misses, computation "
+          f"p99 {rt['compute_ms']['p99']:.2f} ms, max {rt['compute_ms']['max']:.2f} ms, guard bound "
+          f"{rt['time_guard_steps']} steps" + (f"; injected: {s['faults']}" if "faults" in s else ""))
     for key, p in paths.items():
         print(f"  {key}: {p}")
     return 0

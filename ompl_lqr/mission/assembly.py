@@ -15,12 +15,21 @@ Every leg's trajectories and result are written as the leg finishes (atomically)
 interrupted mission leaves every finished leg on disk. A leg fails (and the mission stops) when
 planning or control raises, when its flown path touches an active keep-out, or when a part ends
 farther than ``checks.placement_tolerance`` from its target.
+
+The summary's status is true after any stop (:mod:`.runstate`): "running" with the process id and a
+heartbeat while it runs (a reader sees "stopped" once that process is gone: SIGKILL, power loss),
+then "complete" (every leg flown, and with ``report=True`` the report written), "failed" (a leg
+failed, or an output could not be written: a full disk) or "interrupted" (Ctrl-C, SIGTERM). A rerun
+into the same folder starts clean, or with ``resume=True`` continues after the last finished leg
+with the robot state, payload and keep-outs restored (:mod:`.resume`).
 """
 from __future__ import annotations
 
+import contextlib
 import logging
+import signal
+import threading
 import time
-from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 from typing import Callable
@@ -29,79 +38,37 @@ import numpy as np
 import yaml
 
 from ..atomic import write_json, write_text
+from ..control.faults import FaultPlan, perturbed_robot
+from .. import errors
 from ..errors import OmplLqrError
 from ..model import RobotModel
 from ..scene import KeepOuts, Scene
 from . import legs as adapters
+from . import resume as restoring
+from . import runstate
 from .acceptance import RobotBodies, flown_clearance
 from .margins import distinct_offsets, held_part_obstacles
+from .results import LegResult, MissionResult
 from .scenario import PartTask, Scenario
 from .timeline import PartEvents, Timeline
 
 log = logging.getLogger(__name__)
 KINDS = ("to_printer", "grasp", "to_place", "release")
+# a write that fails (full disk, read-only folder): the OSError, or the typed error atomic.py may make of it
+WRITE_ERRORS = (OSError, getattr(errors, "OutputError", OSError))
 PLANNED_KINDS = ("to_printer", "to_place")
 
 
-@dataclass
-class LegResult:
-    """What one leg did; ``files`` are paths relative to the output folder."""
-
-    index: int
-    part: int
-    kind: str
-    status: str = "pending"            # ok | failed
-    reason: str = ""
-    t0: float = 0.0                    # start on the mission clock [s]
-    duration: float = 0.0              # flown duration [s]
-    wall_time_s: float = 0.0
-    payload_kg: float = 0.0
-    planning: dict = field(default_factory=dict)
-    tracking: dict = field(default_factory=dict)
-    clearance: dict = field(default_factory=dict)
-    keepouts: list = field(default_factory=list)   # names active during the leg
-    placement_error_m: float | None = None         # |end-effector - target| at release (to_place)
-    grasp_error_m: float | None = None             # |end-effector - pickup| when grasping (grasp)
-    files: dict = field(default_factory=dict)
-
-    @property
-    def name(self) -> str:
-        return f"{self.index:02d}_{self.kind}_part{self.part}"
-
-    def as_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
-        d["name"] = self.name
-        return d
-
-
-@dataclass
-class MissionResult:
-    scenario: Scenario
-    tasks: list
-    legs: list
-    timeline: Timeline
-    out_dir: Path
-    status: str = "running"            # complete | failed | interrupted
-    reason: str = ""
-    wall_time_s: float = 0.0
-    trajectories: dict = field(default_factory=dict)   # leg name -> {kind: Trajectory}
-    waypoints: dict = field(default_factory=dict)      # leg name -> (activation times, re-timing set-points)
-
-    @property
-    def parts_placed(self) -> int:
-        return sum(1 for leg in self.legs if leg.kind == "release" and leg.status == "ok")
-
-    def as_dict(self) -> dict:
-        return {"scenario": self.scenario.name, "status": self.status, "reason": self.reason,
-                "parts_planned": len(self.tasks), "parts_placed": self.parts_placed,
-                "wall_time_s": self.wall_time_s, "mission_time_s": self.timeline.end_time,
-                "placement_tolerance_m": self.scenario.checks.placement_tolerance,
-                "legs": [leg.as_dict() for leg in self.legs]}
+class Terminated(KeyboardInterrupt):
+    """SIGTERM during a mission: stopped like Ctrl-C (status "interrupted")."""
 
 
 class AssemblyMission:
     """Runs a :class:`Scenario` leg by leg. ``planner`` and ``tracker`` default to the adapters of
-    :mod:`ompl_lqr.mission.legs` (tests inject stand-ins with the same signatures)."""
+    :mod:`ompl_lqr.mission.legs` (tests inject stand-ins with the same signatures; the tracker is
+    also given ``plant=`` and ``faults=``). The scenario's ``faults:`` section
+    (:mod:`.fault_specs`) is injected into every flight: ``self.plant`` is the simulated robot (a
+    perturbed copy under a model mismatch), ``self.robot`` the model planners and controllers use."""
 
     def __init__(self, scenario: Scenario, out_dir: str | Path, *, robot: RobotModel | None = None,
                  seed: int = 1, planner: Callable = adapters.plan_leg, tracker: Callable | None = None,
@@ -116,24 +83,41 @@ class AssemblyMission:
         self.track = tracker if tracker is not None else partial(adapters.track_leg, controllers=pool)
         self.progress = progress
         self.bodies = RobotBodies.from_robot(self.robot)   # the arm's collision shapes, for the clearance check
+        self.faults: FaultPlan = scenario.faults.plan() if scenario.faults is not None else FaultPlan()
+        mismatch = self.faults.mismatch
+        self.robot.set_payload(0.0)
+        self.plant = perturbed_robot(self.robot, mismatch.mass, mismatch.inertia) if mismatch.active else self.robot
 
     # ------------------------------------------------------------------ the loop
-    def run(self) -> MissionResult:
+    def run(self, *, resume: bool = False, report: bool = False) -> MissionResult:
+        """Fly every leg (see the module doc). ``resume``: continue the run found in the output
+        folder; ``report``: also write the figures, replay and report.md (status "complete" only
+        once they are written)."""
         sc, robot = self.scenario, self.robot
+        previous = runstate.prepare(self.out_dir, resume)
         tasks = sc.tasks(robot)
-        x = sc.start_state(robot)
-        keep = sc.initial_keepouts()
         timeline = Timeline(parts=[PartEvents(t.index, t.layer, t.target, t.pickup) for t in tasks])
-        result = MissionResult(sc, tasks, [], timeline, self.out_dir)
-        write_text(self.out_dir / "scenario.yaml", yaml.safe_dump(sc.to_dict(), sort_keys=False))
+        result = MissionResult(sc, tasks, [], timeline, self.out_dir, seed=self.seed)
+        self.set_payload(0.0)
+        x, keep = sc.start_state(robot), sc.initial_keepouts()
+        if previous is not None:           # a resume that cannot work is an InputError, before anything is written
+            try:
+                x, keep = restoring.restore(self, result, previous)
+            except BaseException:
+                self.set_payload(0.0)
+                raise
+        result.run = runstate.start_run()
         bar = _progress(4 * len(tasks), self.progress)
+        bar.update(len(result.legs))
         start = time.perf_counter()
-        robot.set_payload(0.0)
         try:
-            for task in tasks:
-                timeline.parts[task.index].printed_at = timeline.end_time
-                for kind in KINDS:
-                    leg = LegResult(len(result.legs), task.index, kind)
+            with _sigterm_as_interrupt():
+                write_text(self.out_dir / "scenario.yaml", yaml.safe_dump(sc.to_dict(), sort_keys=False))
+                self._save_summary(result, 0.0)
+                for index in range(len(result.legs), len(KINDS) * len(tasks)):
+                    task, kind = tasks[index // len(KINDS)], KINDS[index % len(KINDS)]
+                    self.begin_leg(result, task, kind)
+                    leg = LegResult(index, task.index, kind)
                     result.legs.append(leg)
                     bar.set_description(f"part {task.index + 1}/{len(tasks)} {kind}")
                     x, keep = self._leg(leg, task, x, keep, result)
@@ -142,17 +126,51 @@ class AssemblyMission:
                     if leg.status != "ok":
                         result.status, result.reason = "failed", f"leg {leg.name}: {leg.reason}"
                         log.warning("mission stopped: %s", result.reason)
-                        return result
-            result.status = "complete"
+                        break
+                else:
+                    result.status = "complete"
+                if report:
+                    self._write_report(result)
             return result
-        except KeyboardInterrupt:
-            result.status, result.reason = "interrupted", "interrupted by the user"
+        except KeyboardInterrupt as exc:
+            result.status = "interrupted"
+            result.reason = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted by the user"
             raise
+        except WRITE_ERRORS as exc:        # a full disk, a folder made read-only: the run is not complete
+            result.status, result.reason = "failed", f"writing the outputs failed: {exc}"
+            log.error("mission stopped: %s", result.reason)
+            return result
         finally:
-            robot.set_payload(0.0)
+            self.set_payload(0.0)
             bar.close()
             result.wall_time_s = time.perf_counter() - start
-            self._save_summary(result, result.wall_time_s)
+            runstate.finish_run(result.run)
+            try:
+                self._save_summary(result, result.wall_time_s)
+            except WRITE_ERRORS as exc:    # the summary keeps its last state: readers see "stopped"
+                log.error("could not write the final summary: %s", exc)
+
+    def _write_report(self, result: MissionResult) -> None:
+        from .report import write_outputs
+
+        try:
+            result.report = write_outputs(result, self.robot, self.out_dir)["report"]
+        except WRITE_ERRORS as exc:
+            if result.status == "complete":
+                result.status = "failed"
+            result.reason = "; ".join(r for r in (result.reason, f"the report could not be written: {exc}") if r)
+            log.error("%s", result.reason)
+
+    def set_payload(self, mass: float) -> None:
+        """The part's mass on the plant, and on the controllers' model unless the fault plan hides it."""
+        self.plant.set_payload(mass)
+        if self.plant is not self.robot:
+            self.robot.set_payload(mass if self.faults.mismatch.payload_known else 0.0)
+
+    def begin_leg(self, result: MissionResult, task: PartTask, kind: str) -> None:
+        """Bookkeeping before a leg flies: a part appears at the printer when its first leg starts."""
+        if kind == KINDS[0]:
+            result.timeline.parts[task.index].printed_at = result.timeline.end_time
 
     def _leg(self, leg: LegResult, task: PartTask, x: np.ndarray, keep: KeepOuts, result: MissionResult):
         """Run one leg; returns the state and keep-outs after it. Failures are recorded on ``leg``."""
@@ -162,8 +180,8 @@ class AssemblyMission:
         leg.keepouts = list(keep.names)
         try:
             if leg.kind == "release":
-                robot.set_payload(0.0)
-            leg.payload_kg = robot.payload
+                self.set_payload(0.0)
+            leg.payload_kg = self.plant.payload
             trajectories = {}
             if leg.kind in PLANNED_KINDS:
                 goal = task.pick_state if leg.kind == "to_printer" else task.place_state
@@ -185,48 +203,63 @@ class AssemblyMission:
                     begin, goal = task.place_state, task.retreat_state
                 reference = adapters.manipulation_reference(robot, begin, goal, sc.arm.move_time, sc.controller.dt)
                 trajectories["retimed"] = reference
-            tracked = self.track(robot, reference, x, keep, sc.controller, joint_targets=joints)
+            tracked = self.track(robot, reference, x, keep, sc.controller, joint_targets=joints, plant=self.plant,
+                                 faults=self.faults.at(result.timeline.end_time, leg.index))
             flown = tracked.flown
             flown.meta.update(leg=leg.name, part=task.index, payload_kg=leg.payload_kg)
             trajectories["flown"] = flown
             leg.tracking = dict(tracked.stats)
-            leg.duration = flown.duration
-            leg.t0 = result.timeline.add_leg(flown, leg.index, leg.kind, task.index)
             report = flown_clearance(flown, keep, sc.checks.clearance_step, robot.layout.position, robot=robot,
                                      bodies=self.bodies, carried=sc.part.semi_axes if leg.kind == "to_place" else None)
             leg.clearance = report.as_dict()
-            x_end = flown.x[-1].copy()
-            ee = robot.end_effector_position(x_end)
-            events = result.timeline.parts[task.index]
             problems = [] if report.ok else [
                 f"flown path: the {report.closest_body} touches keep-out {report.closest!r} "
                 f"(clearance {report.minimum:.3f} m)"]
-            if leg.kind == "grasp":
-                leg.grasp_error_m = float(np.linalg.norm(ee - task.pickup))
-                robot.set_payload(sc.part.mass)
-                events.grasped_at = leg.t0 + leg.duration
-                if leg.grasp_error_m > sc.checks.placement_tolerance:
-                    problems.append(f"end-effector {leg.grasp_error_m:.3f} m from the waiting part "
-                                    f"(tolerance {sc.checks.placement_tolerance} m)")
-            elif leg.kind == "to_place":
-                leg.placement_error_m = float(np.linalg.norm(ee - task.target))
-                events.placed_at = ee
-                if leg.placement_error_m > sc.checks.placement_tolerance:
-                    problems.append(f"part released {leg.placement_error_m:.3f} m from its target "
-                                    f"(tolerance {sc.checks.placement_tolerance} m)")
-            elif leg.kind == "release":
-                events.released_at = leg.t0
-                keep = keep.with_part(events.placed_at, sc.part.matrix(), name=f"part_{task.index}")
-            leg.files = self._save_leg(leg, trajectories, tracked)
+            keep, more = self.book_leg(leg, task, flown, keep, result)
+            problems += more
+            if getattr(tracked, "log", None) is not None and getattr(tracked.log, "compute_time", None) is not None:
+                result.compute_times[leg.name] = tracked.log.compute_time
+            leg.files = self._save_leg(leg, trajectories, tracked, result.waypoints.get(leg.name))
             result.trajectories[leg.name] = trajectories
             leg.status, leg.reason = ("failed", "; ".join(problems)) if problems else ("ok", "")
-            x = x_end
+            x = flown.x[-1].copy()
         except OmplLqrError as exc:
             leg.status, leg.reason = "failed", f"{type(exc).__name__}: {exc}"
         finally:
             leg.wall_time_s = time.perf_counter() - start
+            if leg.status == "pending":     # an exception on its way out (disk full, Ctrl-C): not finished
+                leg.status, leg.reason = "failed", "stopped before the leg finished"
             write_json(self.out_dir / "legs" / leg.name / "result.json", leg.as_dict())
         return x, keep
+
+    def book_leg(self, leg: LegResult, task: PartTask, flown, keep: KeepOuts,
+                 result: MissionResult) -> tuple[KeepOuts, list[str]]:
+        """What a flown leg changes (also replayed by :mod:`.resume`): its place on the mission clock,
+        the part's events, the payload (attached when a grasp ends), the keep-outs (a released part
+        joins them) and the grasp / placement errors. Returns the keep-outs after it and the
+        problems found."""
+        sc, tol = self.scenario, self.scenario.checks.placement_tolerance
+        leg.duration = flown.duration
+        leg.t0 = result.timeline.add_leg(flown, leg.index, leg.kind, task.index)
+        ee = self.robot.end_effector_position(flown.x[-1])
+        events = result.timeline.parts[task.index]
+        problems = []
+        if leg.kind == "grasp":
+            leg.grasp_error_m = float(np.linalg.norm(ee - task.pickup))
+            self.set_payload(sc.part.mass)
+            events.grasped_at = leg.t0 + leg.duration
+            if leg.grasp_error_m > tol:
+                problems.append(f"end-effector {leg.grasp_error_m:.3f} m from the waiting part (tolerance {tol} m)")
+        elif leg.kind == "to_place":
+            leg.placement_error_m = float(np.linalg.norm(ee - task.target))
+            events.placed_at = ee
+            if leg.placement_error_m > tol:
+                problems.append(f"part released {leg.placement_error_m:.3f} m from its target (tolerance {tol} m)")
+        elif leg.kind == "release":
+            self.set_payload(0.0)
+            events.released_at = leg.t0
+            keep = keep.with_part(events.placed_at, sc.part.matrix(), name=f"part_{task.index}")
+        return keep, problems
 
     def _held_obstacles(self, leg: LegResult, x: np.ndarray, goal: np.ndarray, keep: KeepOuts) -> list[dict]:
         """Configuration-space keep-outs for the part carried on a ``to_place`` leg (margins.py), at the
@@ -268,9 +301,12 @@ class AssemblyMission:
         return Scene.from_dict(doc, source=f"leg {leg.name}")
 
     # ------------------------------------------------------------------ files
-    def _save_leg(self, leg: LegResult, trajectories: dict, tracked) -> dict:
+    def _save_leg(self, leg: LegResult, trajectories: dict, tracked, waypoints=None) -> dict:
         folder = self.out_dir / "legs" / leg.name
         files = {}
+        if waypoints is not None:            # the re-timing set-points (Fig. 6), for a resumed report
+            files["waypoints"] = str(restoring.save_waypoints(folder / "waypoints.npz", *waypoints)
+                                     .relative_to(self.out_dir))
         for kind, traj in trajectories.items():
             traj.meta.setdefault("kind", kind)
             traj.meta.update(mission_t0=leg.t0, leg=leg.name)
@@ -287,6 +323,7 @@ class AssemblyMission:
         from .report import trajectory_index, write_summary
 
         result.wall_time_s = wall
+        runstate.beat(result.run)
         write_json(self.out_dir / "summary.json", result.as_dict())
         write_json(self.out_dir / "index.json", trajectory_index(result))
         write_summary(result, self.out_dir)
@@ -296,6 +333,24 @@ def _pose(x: np.ndarray, lay) -> dict:
     return {"position": x[lay.position].tolist(), "attitude": x[lay.attitude].tolist(),
             "velocity": x[lay.linear_velocity].tolist(), "attitude_rate": x[lay.attitude_rate].tolist(),
             "joints": x[lay.joints].tolist()}
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM raises :class:`Terminated` (so the summary says "interrupted") while a mission runs
+    in the main thread; the previous handler comes back afterwards."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated()
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _progress(total: int, enabled: bool):

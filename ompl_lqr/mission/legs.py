@@ -49,16 +49,20 @@ def plan_leg(robot, scene, settings, *, seed: int) -> PlannedLeg:
     options = dict(settings.options)
     problem = PlanningProblem.from_scene(scene, robot, planned="base", **options.pop("problem", {}))
     params = options.pop("params", {})
-    budget, spent = settings.time_per_leg, 0.0
+    budget, iterations, spent, counted, stops = settings.time_per_leg, settings.iterations_per_leg, 0.0, 0, []
     for attempt in range(settings.retries + 1):
-        result = problem.solve(settings.name, time=budget, **params)
+        result = problem.solve(settings.name, time=budget, iterations=iterations, **params)
         spent += result.planning_time
+        counted += result.iterations
+        stops.append(result.stopped_by)
         if result.solved and result.exact:
             break
         budget *= 2.0
+        iterations = None if iterations is None else 2 * iterations
     else:
         raise PlanningError(f"planner {settings.name} found no exact solution in {settings.retries + 1} attempts "
-                            f"({spent:.1f} s; last: {result.status}, tree of {result.tree_size} states)")
+                            f"({spent:.1f} s, {counted} iterations; last: {result.status}, tree of "
+                            f"{result.tree_size} states)")
     states = np.asarray(result.states, dtype=float)
     meta = {"robot": robot.name, "scene": scene.name, "planner": settings.name}
     full = problem.space.state_map
@@ -76,6 +80,7 @@ def plan_leg(robot, scene, settings, *, seed: int) -> PlannedLeg:
     retimed = retime.trajectory
     retimed.meta.update(meta, kind="retimed", state_names=lay.state_names(), input_names=lay.input_names())
     stats = {"planner": settings.name, "status": result.status, "planning_time_s": spent, "attempts": attempt + 1,
+             "iterations": counted, "stopped_by": stops, "reproducible": "time" not in stops,
              "tree_size": int(result.tree_size), "lqr_cost": float(result.cost),
              "smoothing_gain": float(out.smoothing.length_gain), "smoother": out.smoothing.method,
              "settling_time_s": float(retime.settling_time), "retimed_duration_s": retimed.duration,
@@ -108,10 +113,15 @@ def manipulation_reference(robot, start, goal, duration: float, dt: float) -> Tr
 
 
 def track_leg(robot, reference: Trajectory, x0, keepouts, settings, *, joint_targets=None,
-              controllers: "ControllerPool | None" = None) -> TrackedLeg:
+              controllers: "ControllerPool | None" = None, plant=None, faults=None) -> TrackedLeg:
     """Fly ``reference`` from ``x0`` with the controller named in ``settings`` (ControllerSettings);
     the MPCs get the active keep-outs as ellipsoids (the cube by its enclosing ellipsoid).
-    ``controllers``: reuse controllers across legs (:class:`ControllerPool`); default: build one."""
+    ``controllers``: reuse controllers across legs (:class:`ControllerPool`); default: build one.
+    ``settings.realtime``: the computation delay (the controller is delay-compensated to match),
+    the deadline and the time budgets (:mod:`ompl_lqr.control.realtime`). ``plant``: the simulated
+    robot (default ``robot``, the controller's model; another one for a model mismatch);
+    ``faults``: a :class:`~ompl_lqr.control.faults.FaultPlan` for this flight."""
+    from ..control.realtime import DelayCompensated
     from ..control.reference import full_state_reference
     from ..control.simulator import simulate
 
@@ -119,13 +129,31 @@ def track_leg(robot, reference: Trajectory, x0, keepouts, settings, *, joint_tar
     start = time.perf_counter()
     controller, reused = (controllers or ControllerPool()).get(robot, keepouts, settings)
     build = time.perf_counter() - start
-    log = simulate(robot, controller, reference, x0, duration=reference.duration + settings.settle_time,
-                   keepouts=keepouts.ellipsoids if len(keepouts.ellipsoids) else None)
+    delay, deadline = realtime_model(settings)
+    flying = faults.wrap(controller) if faults is not None else controller
+    if delay is not None and delay.reproducible:
+        flying = DelayCompensated(flying, robot, delay.latency_for(settings.dt, 0.0))
+    log = simulate(robot if plant is None else plant, flying, reference, x0,
+                   duration=reference.duration + settings.settle_time,
+                   keepouts=keepouts.ellipsoids if len(keepouts.ellipsoids) else None, delay=delay,
+                   deadline=deadline, faults=faults)
     summary = log.summary()
     stats = {"controller": settings.name, "build_time_s": build, "reused": reused, "steps": summary["steps"],
              "solve_time_ms": summary["solve_time_ms"], "status_counts": summary["status_counts"],
-             "position_error_m": summary["position_error_m"]}
+             "position_error_m": summary["position_error_m"], "realtime": summary["realtime"],
+             "flag_counts": summary["flag_counts"]}
+    if "faults" in summary:
+        stats["faults"] = summary["faults"]
     return TrackedLeg(log.to_trajectory(), stats, log)
+
+
+def realtime_model(settings):
+    """(ComputationDelay or None, deadline [s]) of a ControllerSettings' ``realtime`` entry."""
+    from ..control.realtime import ComputationDelay
+
+    rt = settings.realtime
+    delay = ComputationDelay.parse(str(rt.delay)) if isinstance(rt.delay, str) else ComputationDelay("fixed", rt.delay)
+    return delay, rt.deadline if rt.deadline is not None else settings.dt
 
 
 class ControllerPool:
@@ -158,8 +186,12 @@ class ControllerPool:
 
     def _make(self, robot, ellipsoids, settings):
         from ..control import make_controller
+        from ..control.nmpc_solvers import merge_options
+        from ..control.realtime import realtime_settings
 
         options = dict(settings.options)
+        if settings.realtime.budgets:       # iteration caps and the wall-clock guard; the scenario's options win
+            options = merge_options(realtime_settings(settings.name, realtime_model(settings)[1]), options)
         if settings.name != "lqr":
             options.setdefault("horizon", settings.horizon)
             options.setdefault("keepouts", ellipsoids)

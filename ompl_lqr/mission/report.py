@@ -37,6 +37,9 @@ COLUMNS = [
     ("MPC mean [ms]", lambda d: _solve(d, "mean"), "{:.2f}"),
     ("MPC p95 [ms]", lambda d: _solve(d, "p95"), "{:.2f}"),
     ("MPC max [ms]", lambda d: _solve(d, "max"), "{:.2f}"),
+    ("deadline misses", lambda d: _realtime(d).get("misses"), "{}"),
+    ("compute p99 [ms]", lambda d: (_realtime(d).get("compute_ms") or {}).get("p99"), "{:.1f}"),
+    ("compute max [ms]", lambda d: (_realtime(d).get("compute_ms") or {}).get("max"), "{:.1f}"),
     ("min clearance [m]", lambda d: d["clearance"].get("min_clearance_m"), "{:.3f}"),
     ("base [m]", lambda d: d["clearance"].get("base_m"), "{:.3f}"),
     ("arm [m]", lambda d: d["clearance"].get("arm_m"), "{:.3f}"),
@@ -50,12 +53,22 @@ COLUMNS = [
 ]
 
 
+def _budget(planner) -> str:
+    if planner.iterations_per_leg is None:
+        return f"{planner.time_per_leg:g} s"
+    return f"{planner.iterations_per_leg} iterations, at most {planner.time_per_leg:g} s"
+
+
 def _percent(gain):
     return None if gain is None else 100.0 * gain
 
 
 def _solve(d, key):
     return (d["tracking"].get("solve_time_ms") or {}).get(key)
+
+
+def _realtime(d) -> dict:
+    return d["tracking"].get("realtime") or {}
 
 
 def _closest(clearance: dict):
@@ -127,7 +140,7 @@ def write_report(result, out_dir: str | Path, figures: dict[str, str], replay: s
              f"{sc.description}", "",
              f"- status: **{result.status}**" + (f" ({result.reason})" if result.reason else ""),
              f"- parts placed: {result.parts_placed} of {len(result.tasks)}",
-             f"- planner `{sc.planner.name}` ({sc.planner.time_per_leg:g} s per leg), controller "
+             f"- planner `{sc.planner.name}` ({_budget(sc.planner)} per leg), controller "
              f"`{sc.controller.name}` (dt {sc.controller.dt:g} s, horizon {sc.controller.horizon}), robot `{sc.robot}`",
              f"- mission time (simulated): {result.timeline.end_time:.1f} s; wall time: {result.wall_time_s:.1f} s",
              ""]
@@ -159,6 +172,7 @@ def write_report(result, out_dir: str | Path, figures: dict[str, str], replay: s
                  f"{bodies})" if minimum is not None else "no keep-out")
         status = "" if d["status"] == "ok" else f" — **{d['status']}: {d['reason']}**"
         lines.append(f"- leg {d['index']} ({d['kind']}, part {d['part']}): {clear}, {mtext}{extra}{status}")
+    lines += realtime_section(result) + faults_section(result)
     lines += ["", "## Per-leg summary", "", markdown_table(legs), "",
               "Planning columns are for the planned legs; the MPC columns are the controller's solve times per "
               "step. Trajectories of every leg: `index.json` (planned, smoothed, re-timed, flown `.npz`).", ""]
@@ -170,6 +184,41 @@ def write_report(result, out_dir: str | Path, figures: dict[str, str], replay: s
         for caption, path in figures.items():
             lines += [f"### {caption}", "", f"![{caption}]({path})", ""]
     return write_text(out_dir / "report.md", "\n".join(lines))
+
+
+def realtime_section(result) -> list[str]:
+    """Deadline misses and computation times of the run, and whether it repeats bit for bit."""
+    rt, rep = result.realtime(), result.reproducible()
+    cm = rt["compute_ms"]
+    fmt = (lambda v: "-" if v is None else f"{v:.1f} ms")
+    lines = ["", "## Real time", "",
+             f"Computation delay: {rt['delay']}; deadline {rt['deadline_ms']} ms (the control period). Deadline misses: "
+             f"**{rt['misses']}** over {rt['steps']} control steps"
+             + (f" (legs {', '.join(rt['legs_with_misses'])})" if rt["legs_with_misses"] else "")
+             + f"; computation time p99 {fmt(cm['p99'])}, max {fmt(cm['max'])}; steps where a solver's wall-clock "
+             f"guard bound: {rt['time_guard_steps']}.",
+             "",
+             "Bit-reproducible: " + ("**yes** (iteration budgets, a fixed computation delay, no guard bound, no miss)"
+                                     if rep["all"] else
+                                     f"**no** (planning: {'yes' if rep['planning'] else 'no: a wall-clock budget bound'}; "
+                                     f"control: {'yes' if rep['control'] else 'no: a deadline miss, a guard bound or a measured delay'})")]
+    return lines
+
+
+def faults_section(result) -> list[str]:
+    """The injected faults (when the scenario has any) and how often each touched a step."""
+    sc = result.scenario
+    if sc.faults is None:
+        return []
+    counts: dict[str, int] = {}
+    for leg in result.legs:
+        for flag, n in (leg.tracking.get("flag_counts") or {}).items():
+            if flag.startswith("injected_") or flag in ("actuator_degraded", "deadline_miss", "shifted_plan", "lqr",
+                                                        "previous_plan", "lqr_gain", "simulator_fallback"):
+                counts[flag] = counts.get(flag, 0) + n
+    doc = {k: v for k, v in sc.faults.model_dump(mode="json").items() if v not in (None, [], {})}
+    return ["", "## Injected faults", "", f"`faults:` {doc}", "",
+            "Steps touched (flags over all legs): " + (", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none")]
 
 
 # ---------------------------------------------------------------------------- figures and replay

@@ -17,9 +17,12 @@ naming the dotted field, e.g. ``structure.parts[3]``, and the offending value)::
     structure: {layout: pyramid, base_center: [...], spacing: 0.3, levels: 3}   # or parts: [[x,y,z], ...]
     arm: {grasp: [0.785398, 0.0], retract: [0.0, 0.0], move_time: 3.0}
     approach: {retreat: 0.2, yaw_candidates: 24}
-    planner: {name: lqr_rrtstar, time_per_leg: 1.0, options: {}}
-    controller: {name: nmpc, dt: 0.1, horizon: 10, options: {}}
+    planner: {name: lqr_rrtstar, iterations_per_leg: 500, time_per_leg: 30.0, options: {}}
+    controller: {name: nmpc, dt: 0.1, horizon: 10, options: {}, realtime: {delay: step, budgets: true}}
     checks: {placement_tolerance: 0.05, clearance_step: 0.01}
+    faults: {seed: 0, solver: {kind: nan, probability: 0.1}, actuator: {at: 60, scale: 0.5},
+             mismatch: {mass: 0.2, inertia: -0.2, payload_known: false}, noise: {position: 0.005},
+             impulse: {impulse: [0.2, 0, 0], every: 30}}   # optional: docs/errors.md
 
 How the robot meets a part (:meth:`Scenario.tasks`): the end-effector with the arm at ``arm.grasp``
 sits at a fixed offset ``o`` from the base centre (body frame). A part is grasped or placed with the
@@ -44,6 +47,7 @@ from ..scene import Bounds, EllipsoidSet, KeepOuts, MeshKeepOuts, MeshObstacle, 
 from ..scene import pyramid_layout
 from ..scene.schema import Factor, FileHeader, Finite, NonNegative, Positive, PositiveVec3, Spec, Vec3
 from ..yamlfile import read_mapping, validation_error
+from .fault_specs import FaultsSpec
 
 DEFAULT_SCENARIO = "pyramid_assembly"
 COMFORT = 0.1          # base clearances above this [m] rank equal when choosing an approach yaw
@@ -127,12 +131,29 @@ class RetimeSettings(Spec):
 
 
 class PlannerSettings(Spec):
+    """The planning budget per leg: ``iterations_per_leg`` planner iterations (reproducible: the same
+    seed gives the same tree on any load), capped at ``time_per_leg`` seconds of wall clock; with
+    ``iterations_per_leg: null`` the wall-clock ``time_per_leg`` alone is the budget (not
+    reproducible under load). Both are doubled on a retry."""
+
     name: str = "lqr_rrtstar"
-    time_per_leg: Positive = 1.0        # planning budget per leg [s]
+    iterations_per_leg: Annotated[int, Field(ge=1, le=10_000_000)] | None = 500
+    time_per_leg: Positive = 30.0       # wall-clock cap per leg [s] (the budget when iterations_per_leg is null)
     retries: Annotated[int, Field(ge=0, le=5)] = 2   # re-plan with twice the budget when no exact solution
     smoothing: bool = True
     retime: RetimeSettings = RetimeSettings()
     options: dict[str, Any] = {}        # problem: PlanningProblem.from_scene options; params: planner parameters
+
+
+class RealtimeSettings(Spec):
+    """How the controller runs in time (ompl_lqr/control/realtime.py): ``delay`` "step" (each input
+    lands one control step after its measurement: reproducible), "measured" (after the step's
+    measured computation time), "none" (at once) or a fixed latency [s]; ``budgets``: iteration
+    caps + a wall-clock guard sized to the deadline; ``deadline`` [s] (default: the control step)."""
+
+    delay: Literal["step", "measured", "none"] | NonNegative = "step"
+    budgets: bool = True
+    deadline: Positive | None = None
 
 
 class ControllerSettings(Spec):
@@ -141,6 +162,7 @@ class ControllerSettings(Spec):
     horizon: Annotated[int, Field(ge=1, le=200)] = 10
     settle_time: NonNegative = 2.0     # simulate this long past the reference's end [s]
     options: dict[str, Any] = {}
+    realtime: RealtimeSettings = RealtimeSettings()
 
 
 class ChecksSpec(Spec):
@@ -164,6 +186,7 @@ class Scenario(FileHeader):
     planner: PlannerSettings = PlannerSettings()
     controller: ControllerSettings = ControllerSettings()
     checks: ChecksSpec = ChecksSpec()
+    faults: FaultsSpec | None = None      # injected faults (none by default)
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -195,8 +218,11 @@ class Scenario(FileHeader):
 
     # ------------------------------------------------------------------ variations
     def with_overrides(self, *, parts: int | None = None, planner: str | None = None,
-                       controller: str | None = None, time_per_leg: float | None = None) -> "Scenario":
-        """A copy with command-line overrides applied (``parts``: build only the first N)."""
+                       controller: str | None = None, time_per_leg: float | None = None,
+                       iterations_per_leg: int | None = None, faults: dict | None = None,
+                       delay: str | float | None = None) -> "Scenario":
+        """A copy with command-line overrides applied (``parts``: build only the first N). A
+        ``time_per_leg`` without ``iterations_per_leg`` makes the wall clock the planning budget."""
         doc = self.to_dict()
         if parts is not None:
             n = len(self.targets())
@@ -209,6 +235,14 @@ class Scenario(FileHeader):
             doc["controller"]["name"] = controller
         if time_per_leg is not None:
             doc["planner"]["time_per_leg"] = time_per_leg
+            if iterations_per_leg is None:
+                doc["planner"]["iterations_per_leg"] = None
+        if iterations_per_leg is not None:
+            doc["planner"]["iterations_per_leg"] = iterations_per_leg
+        if faults is not None:
+            doc["faults"] = faults
+        if delay is not None:
+            doc["controller"]["realtime"]["delay"] = _delay_word(delay)
         return Scenario.from_dict(doc, "command-line overrides")
 
     # ------------------------------------------------------------------ geometry
@@ -329,6 +363,16 @@ class PartTask:
     pick_state: np.ndarray
     place_state: np.ndarray
     retreat_state: np.ndarray
+
+
+def _delay_word(delay):
+    """A --delay value as the schema takes it: a model name or a latency in seconds."""
+    if isinstance(delay, str) and delay.strip().lower() in ("step", "measured", "none"):
+        return delay.strip().lower()
+    try:
+        return float(delay)
+    except (TypeError, ValueError):
+        raise InputError("--delay", delay, "expected step, measured, none or a latency in seconds") from None
 
 
 def _layer_index(z: np.ndarray) -> np.ndarray:
