@@ -22,9 +22,9 @@ from pathlib import Path
 
 # (kind, severity label, faults: section); severities in increasing order per kind
 SWEEP = {
-    "solver": [(f"p = {p:g}", {"solver": {"kind": "nan", "probability": p}}) for p in (0.1, 0.2, 0.3, 0.5, 0.7, 0.9)],
+    "solver": [(f"p = {p:g}", {"solver": {"kind": "nan", "probability": p}}) for p in (0.1, 0.3, 0.5, 0.7, 0.9, 1.0)],
     "actuator": [(f"x {s:g} from t = 0", {"actuator": {"at": 0.0, "scale": s, "inputs": ["force", "torque"]}})
-                 for s in (0.5, 0.25, 0.1, 0.05, 0.02)],
+                 for s in (0.9, 0.75, 0.6, 0.5, 0.25)],
     "mismatch": [(f"{d:+.0%} mass and inertia, payload unknown",
                   {"mismatch": {"mass": d, "inertia": d, "payload_known": False}}) for d in (0.2, -0.2, 0.5, -0.5, 1.0, 2.0)],
     "noise": [(f"sigma {s:g} m / rad ({s / 2:g} on rates)",
@@ -33,8 +33,9 @@ SWEEP = {
     "impulse": [(f"{j:g} N s every 10 s", {"impulse": {"impulse": [j, 0.6 * j, -0.3 * j], "every": 10.0, "first": 5.0}})
                 for j in (0.1, 0.2, 0.5, 1.0, 2.0)],
 }
-# the severity each kind is documented to survive on the 10-part mission (docs/errors.md)
-DOCUMENTED = {"solver": 0, "actuator": 0, "mismatch": 0, "noise": 0, "impulse": 0}
+# the severities each kind is documented to survive on the 10-part mission (indices into SWEEP;
+# docs/benchmarks.md, "Fault injection")
+DOCUMENTED = {"solver": [1], "actuator": [1], "mismatch": [0, 1], "noise": [2], "impulse": [1]}
 
 
 def run_one(parts: int, faults: dict, out: Path, seed: int) -> dict:
@@ -79,13 +80,13 @@ def main(argv=None) -> int:
     out = Path(args.out)
     rows = []
     for kind in [k.strip() for k in args.kinds.split(",") if k.strip()]:
-        levels = SWEEP[kind] if args.only == "all" else [SWEEP[kind][DOCUMENTED[kind]]]
+        levels = SWEEP[kind] if args.only == "all" else [SWEEP[kind][i] for i in DOCUMENTED[kind]]
         for i, (label, faults) in enumerate(levels):
             row = {"kind": kind, "severity": label, "faults": faults,
                    **run_one(args.parts, faults, out / "runs" / f"{kind}_{i}", args.seed)}
             rows.append(row)
             print(_line(row), flush=True)
-            if row["status"] != "complete" and not args.keep_going:
+            if row["status"] != "complete" and not args.keep_going and args.only == "all":
                 break
     load = os.getloadavg()
     head = (f"`python bench/faults.py --parts {args.parts} --kinds {args.kinds} --only {args.only}`, "

@@ -135,6 +135,9 @@ def test_warm_start_is_the_shifted_solution(plant, reference):
     x0 = np.zeros(6)
     ctrl.reset(reference, x0)
     u, info = ctrl.step(0.0, x0)
+    # the plan it reports (what the simulator flies when a later step misses its deadline)
+    np.testing.assert_array_equal(info.planned_inputs, np.clip(ctrl.plan, LIMITS.lower, LIMITS.upper))
+    np.testing.assert_array_equal(info.planned_inputs[0], u)
     w = ctrl.w.copy()
     guess = ctrl.initial_guess(x0, *ctrl.parameter(0.1, x0)[1:])
     nlp = ctrl.nlp

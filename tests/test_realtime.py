@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ompl_lqr.control import Controller, StepInfo, make_controller
-from ompl_lqr.control.realtime import (GUARDED, ITERATION_CAPS, ComputationDelay, DelayCompensated,
+from ompl_lqr.control.realtime import (GUARDED, ITERATION_CAPS, ComputationDelay, DelayCompensated, compensated,
                                        deadline_report, realtime_settings, time_budget)
 from ompl_lqr.control.reference import rest_to_rest_reference
 from ompl_lqr.control.simulator import simulate
@@ -93,19 +93,40 @@ def test_fractional_latency_switches_the_input_inside_the_step():
 
 
 def test_deadline_miss_is_counted_and_its_late_input_never_lands():
-    """Step 2 computes 60 ms against a 20 ms deadline: flagged, counted, and (with a delay model)
-    the fallback's input (the reference's feed-forward, 0 here) flies instead of 0.3."""
+    """Step 2 computes 0.5 s against a 0.25 s deadline (the others take microseconds: wide margins
+    for a loaded machine): flagged, counted, and (with a delay model) the fallback's input (the
+    reference's feed-forward, 0 here) flies instead of 0.3."""
     sys = double_integrator(1)
     ref = _line(sys)
-    log = simulate(sys, Counting(sleep={2: 0.06}), ref, np.zeros(2), delay=ComputationDelay(), deadline=0.02)
+    log = simulate(sys, Counting(sleep={2: 0.5}), ref, np.zeros(2), delay=ComputationDelay(), deadline=0.25)
     assert "deadline_miss" in log.flags[2] and "simulator_fallback" in log.flags[2]
     assert log.u[3, 0] == 0.0 and log.u[4, 0] == pytest.approx(0.4)
     rt = log.summary()["realtime"]
-    assert rt["misses"] == 1 and rt["miss_steps"] == [2] and rt["compute_ms"]["max"] >= 60.0
-    assert not rt["reproducible"] and rt["deadline_ms"] == pytest.approx(20.0)
+    assert rt["misses"] == 1 and rt["miss_steps"] == [2] and rt["compute_ms"]["max"] >= 500.0
+    assert not rt["reproducible"] and rt["deadline_ms"] == pytest.approx(250.0)
+    # it slept: wall clock, not CPU (on a shared machine: the scheduler's miss, not the controller's)
+    assert rt["cpu_misses"] == 0 and rt["cpu_ms"]["max"] < 250.0
     # without a delay model the miss is counted, the input still used
-    instant = simulate(sys, Counting(sleep={2: 0.06}), ref, np.zeros(2), deadline=0.02)
+    instant = simulate(sys, Counting(sleep={2: 0.5}), ref, np.zeros(2), deadline=0.25)
     assert "deadline_miss" in instant.flags[2] and instant.u[2, 0] == pytest.approx(0.3)
+
+
+class Planning(Counting):
+    """Also reports a plan: inputs 10 k + 0, 10 k + 1, ... for this step and the next ones."""
+
+    def step(self, t, x):
+        u, info = super().step(t, x)
+        info.planned_inputs = (10.0 * (self.k - 1) + np.arange(5.0))[:, None]
+        return u, info
+
+
+def test_a_missed_step_flies_the_next_input_of_the_last_plan_on_time():
+    """Steps 2 and 3 miss: each flies stage k - 1 of step 1's plan (11, 12), not the fallback."""
+    sys = double_integrator(1)
+    log = simulate(sys, Planning(sleep={2: 0.5, 3: 0.5}), _line(sys), np.zeros(2), delay=ComputationDelay(),
+                   deadline=0.25)
+    assert log.u[3, 0] == 11.0 and log.u[4, 0] == 12.0 and log.u[5, 0] == pytest.approx(0.5)
+    assert {"deadline_miss", "previous_plan_input"} <= set(log.flags[2]) and "simulator_fallback" not in log.flags[2]
 
 
 def test_deadline_report_counts_against_the_deadline():
@@ -129,6 +150,8 @@ def test_delay_compensation_predicts_the_state_when_the_input_lands():
         np.testing.assert_allclose(seen, x_pred, atol=1e-12)
         np.testing.assert_allclose(seen, log.x[k + 1], atol=1e-12)   # exact model: it is the next state
     assert comp.name == "counting" and comp.a == 0.1                  # the rest is the inner controller's
+    assert compensated(inner, sys, None, 0.1) is inner and compensated(inner, sys, ComputationDelay("measured"), 0.1) is inner
+    assert compensated(inner, sys, ComputationDelay("fixed", 0.03), 0.1).latency == pytest.approx(0.03)
 
 
 def test_delay_compensation_recovers_tracking_lost_to_the_delay():

@@ -152,6 +152,7 @@ class BenchResult:
                 "not_ok_steps": sum(v for k, v in s["status_counts"].items() if k != "ok"),
                 "deadline_misses": s["realtime"]["misses"], "compute_p99_ms": s["realtime"]["compute_ms"]["p99"],
                 "compute_max_ms": s["realtime"]["compute_ms"]["max"],
+                "cpu_misses": s["realtime"].get("cpu_misses"), "cpu_max_ms": (s["realtime"].get("cpu_ms") or {}).get("max"),
                 "time_guard_steps": s["realtime"]["time_guard_steps"], "delay": s["realtime"]["delay"],
                 "offline": self.label in OFFLINE,
                 "reproducible": s["realtime"]["reproducible"],
@@ -164,7 +165,7 @@ def run_one(label: str, robot, ref: Trajectory, keep, steps: int, substeps: int 
     (a ComputationDelay, None: instant inputs) and ``budgets`` (real-time iteration caps and guard)
     as in the module doc."""
     from ..control import make_controller
-    from ..control.realtime import DelayCompensated, realtime_settings
+    from ..control.realtime import compensated, realtime_settings
     from ..control.simulator import simulate
 
     if label not in CONTROLLERS:
@@ -180,8 +181,7 @@ def run_one(label: str, robot, ref: Trajectory, keep, steps: int, substeps: int 
     ctrl = make_controller(name, robot, **opts)
     ctrl.reset(ref, start_state(robot, ref))     # builds the solver (the simulator resets again: cached)
     build = time.perf_counter() - start
-    if delay is not None:
-        ctrl = DelayCompensated(ctrl, robot, delay.latency_for(DT, 0.0) if delay.reproducible else 0.0)
+    ctrl = compensated(ctrl, robot, delay, DT)
     log.info("bench-mpc: %s built in %.1f s, flying %d steps", label, build, steps)
     sim = simulate(robot, ctrl, ref, start_state(robot, ref), duration=steps * DT, dt=DT, substeps=substeps,
                    keepouts=keep, delay=delay)
@@ -218,12 +218,14 @@ def markdown_table(results: list[BenchResult], steps: int) -> str:
                      f"{x['p95_ms']:.2f} | {x['max_ms']:.2f} | {x['iterations_mean']:.1f}/{x['iterations_max']:.0f} | "
                      f"{_sci(x['worst_violation'])} | {x['min_keepout_margin']:.4f} | {x['keepout_violated_steps']} | "
                      f"{x['rms_position_error_m']:.4f} | {x['max_position_error_m']:.4f} | "
-                     f"{x['rms_joint_error_rad']:.4f} | {x['not_ok_steps']} | {x['deadline_misses']} | "
+                     f"{x['rms_joint_error_rad']:.4f} | {x['not_ok_steps']} | {x['deadline_misses']} "
+                     f"({x['cpu_misses']}) | "
                      f"{x['compute_p99_ms']:.2f} | {x['compute_max_ms']:.2f} | {x['time_guard_steps']} |")
     lines.append("")
     online = [r.row()["delay"] for r in results if r.label not in OFFLINE]
     lines.append(f"{steps} closed-loop steps of {DT:g} s; times are whole `controller.step` calls; deadline "
-                 f"{DT * 1e3:g} ms; computation delay: {online[0] if online else 'none'}"
+                 f"{DT * 1e3:g} ms (misses on the wall clock; in brackets: steps whose CPU time alone exceeded it); "
+                 f"computation delay: {online[0] if online else 'none'}"
                  + (" (the offline baseline: none)" if len(online) < len(results) else "") + ".")
     lines += [f"- {r.label}: {r.description}" for r in results]
     return "\n".join(lines) + "\n"

@@ -67,7 +67,8 @@ def run(args) -> int:
             print(f"  min clearance {worst:.3f} m ({bodies}); max placement error "
                   f"{max(errors) if errors else float('nan'):.4f} m (tolerance {scenario.checks.placement_tolerance:g} m)")
         rt = result.realtime()
-        print(f"  deadline misses {rt['misses']} (deadline {rt['deadline_ms']} ms, delay {rt['delay']}; computation "
+        print(f"  deadline misses {rt['misses']} ({rt['cpu_misses']} by CPU time; deadline {rt['deadline_ms']} ms, "
+              f"delay {rt['delay']}; computation "
               f"p99 {_ms(rt['compute_ms']['p99'])}, max {_ms(rt['compute_ms']['max'])}); "
               f"reproducible: {'yes' if result.reproducible()['all'] else 'no'}"
               + (f"; resumed after {result.resumed_legs} legs" if result.resumed_legs else ""))

@@ -100,7 +100,7 @@ def fault_section(args) -> dict:
 def run(args) -> int:
     from ..control import make_controller
     from ..control.faults import perturbed_robot
-    from ..control.realtime import ComputationDelay, DelayCompensated, realtime_settings
+    from ..control.realtime import ComputationDelay, compensated, realtime_settings
     from ..control.reference import full_state_reference
     from ..control.simulator import simulate
     from ..mission.fault_specs import FaultsSpec
@@ -132,9 +132,7 @@ def run(args) -> int:
     deadline = args.deadline if args.deadline is not None else args.dt
     if not args.no_budgets:
         settings = {**realtime_settings(args.controller, deadline), **settings}
-    controller = faults.wrap(make_controller(args.controller, robot, **settings))
-    if delay is not None and delay.reproducible:
-        controller = DelayCompensated(controller, robot, delay.latency_for(args.dt, 0.0))
+    controller = compensated(faults.wrap(make_controller(args.controller, robot, **settings)), robot, delay, args.dt)
     disturbance = None
     if args.disturbance is not None:
         disturbance = np.zeros(robot.nu)

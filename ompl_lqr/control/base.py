@@ -52,6 +52,8 @@ class StepInfo:
     best iterate or a backup was used). ``constraints`` holds named scalar margins, e.g.
     ``min_keepout`` = min over obstacles and predicted stages of (p-c)'P(p-c) - 1 (>= 0 is free).
     ``flags`` are short machine-readable tags ("saturated", "qp_infeasible", "exception", ...).
+    ``planned_inputs``: an MPC's inputs for this step and the next ones (the simulator flies the
+    next of them when a later step misses its deadline).
     """
 
     solve_time: float = 0.0
@@ -62,6 +64,7 @@ class StepInfo:
     message: str = ""
     predicted_states: np.ndarray | None = None
     timings: dict = field(default_factory=dict)   # named parts of solve_time [s], e.g. prepare, qp
+    planned_inputs: np.ndarray | None = None      # (M, nu) the plan's inputs from this step on (MPCs)
 
     def __post_init__(self):
         if self.status not in STATUSES:

@@ -314,6 +314,7 @@ class LTVMPC(Controller):
                 info.constraints["max_slack"] = float(L.slacks(res.x).max())
             u = ur[0] + L.inputs(res.x)[0]
             info.predicted_states = xr + L.states(res.x)
+            info.planned_inputs = p.inputs.clip(ur + L.inputs(res.x))
         else:
             u = self._fallback(k, x, info, res.info.status)
             info.status = "timeout" if status == osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED else "fallback"
@@ -349,6 +350,7 @@ class LTVMPC(Controller):
             if 0 < j < self.N:
                 info.flags.append("previous_plan")
                 _, ur_prev = self.grid.window(k_prev, self.N)
-                return self.problem.inputs.clip(ur_prev[j] + self.layout.inputs(z)[j])
+                info.planned_inputs = self.problem.inputs.clip(ur_prev[j:] + self.layout.inputs(z)[j:])
+                return info.planned_inputs[0].copy()
         info.flags.append("lqr_gain")
         return self.problem.inputs.clip(ur[0] + self._final.K @ (x - xr[0]))

@@ -331,6 +331,7 @@ class NonlinearMPC(Controller):
             if timed_out:
                 info.status = "timeout"
                 info.flags.append("best_iterate")
+            info.planned_inputs = self.problem.inputs.clip(self.plan)
             return self.problem.inputs.clip(u), info
         info.status = "timeout" if timed_out else "fallback"
         if error:
@@ -365,6 +366,7 @@ class NonlinearMPC(Controller):
         if self.plan is not None and self.plan_age < self.N:
             u = self.plan[self.plan_age]
             info.flags.append("shifted_plan")
+            info.planned_inputs = self.problem.inputs.clip(self.plan[self.plan_age:])
             # warm-start the next step from the same (shifted) plan, not the failed iterate
             self.w = self.w[self._shift_w]
             self.lam_g = self.lam_g[self._shift_g]

@@ -13,9 +13,11 @@ one acts from t_k + L. L is
 
 The deadline is the control period: a step whose computation (measured by the simulator around
 ``controller.step``) takes longer is a *deadline miss*; with a delay model the late input is
-discarded and the simulator's fallback input flies instead (flags "deadline_miss",
-"simulator_fallback"; holding the last input instead ran away on bench-mpc when PANOC missed 30
-steps in a row). Misses are counted per run
+discarded and the next input of the last plan that was on time flies instead (an MPC reports its
+plan: ``StepInfo.planned_inputs``; flags "deadline_miss", "previous_plan_input"), else the
+simulator's fallback input ("simulator_fallback"). Holding the last input instead ran away on
+bench-mpc when PANOC missed 30 steps in a row; the reference's feed-forward (the fallback) took
+PANOC into a keep-out the reference grazes. Misses are counted per run
 (:func:`deadline_report`) whatever the delay model.
 
 Time budgets (:func:`realtime_settings`): every controller gets (1) deterministic iteration caps
@@ -147,19 +149,37 @@ def _scaled(caps: dict, scale: float) -> dict:
     return out
 
 
-def deadline_report(compute_time: np.ndarray, deadline: float | None, flags: list) -> dict:
-    """Deadline statistics of a run: misses (steps computing longer than ``deadline``), their
-    indices (first 50), computation time p50 / p99 / max [ms], steps where a solver's wall-clock
-    guard bound ("time_guard"), and whether the run is bit-reproducible on that account."""
+def deadline_report(compute_time: np.ndarray, deadline: float | None, flags: list, cpu_time=None) -> dict:
+    """Deadline statistics of a run: misses (steps computing longer than ``deadline`` on the wall
+    clock), their indices (first 50), computation time p50 / p99 / max [ms], steps where a
+    solver's wall-clock guard bound ("time_guard"); with ``cpu_time`` (the process's CPU time per
+    step) the same statistics of it and ``cpu_misses``: on a shared machine a wall-clock miss with
+    a CPU time under the deadline is the scheduler's, not the controller's."""
     ms = np.asarray(compute_time, dtype=float) * 1e3
-    finite = ms[np.isfinite(ms)]
     misses = np.flatnonzero(ms > deadline * 1e3) if deadline is not None else np.zeros(0, int)
     guard = sum(1 for f in flags if "time_guard" in f)
-    return {"deadline_ms": None if deadline is None else deadline * 1e3, "misses": int(misses.size),
-            "miss_steps": misses.tolist()[:50], "time_guard_steps": int(guard),
-            "compute_ms": {"median": float(np.median(finite)) if finite.size else None,
-                           "p99": float(np.percentile(finite, 99)) if finite.size else None,
-                           "max": float(finite.max()) if finite.size else None}}
+    out = {"deadline_ms": None if deadline is None else deadline * 1e3, "misses": int(misses.size),
+           "miss_steps": misses.tolist()[:50], "time_guard_steps": int(guard), "compute_ms": _percentiles(ms)}
+    if cpu_time is not None:
+        cpu = np.asarray(cpu_time, dtype=float) * 1e3
+        out["cpu_ms"] = _percentiles(cpu)
+        out["cpu_misses"] = int(np.count_nonzero(cpu > deadline * 1e3)) if deadline is not None else 0
+    return out
+
+
+def _percentiles(ms: np.ndarray) -> dict:
+    finite = ms[np.isfinite(ms)]
+    if not finite.size:
+        return {"median": None, "p99": None, "max": None}
+    return {"median": float(np.median(finite)), "p99": float(np.percentile(finite, 99)), "max": float(finite.max())}
+
+
+def compensated(controller: Controller, system, delay: ComputationDelay | None, dt: float) -> Controller:
+    """``controller`` made aware of a fixed computation delay (:class:`DelayCompensated`); itself
+    for no delay or a measured one (not known before the step)."""
+    if delay is None or not delay.reproducible:
+        return controller
+    return DelayCompensated(controller, system, delay.latency_for(dt, 0.0))
 
 
 class DelayCompensated(Controller):

@@ -13,9 +13,11 @@ reference input at that time, saturated). Everything lands in the :class:`Simula
 Real time (:mod:`.realtime`): the simulator measures each ``controller.step`` call; a call longer
 than ``deadline`` (default: the control period) is a deadline miss. With ``delay`` (a
 :class:`~.realtime.ComputationDelay`) the input computed at t_k reaches the plant at t_k + L; the
-previous one holds until then, and a missed step's input never lands: the fallback's input is
-used instead (flags "deadline_miss", "simulator_fallback"). ``faults`` (a :class:`~.faults.FaultPlan`) adds actuator degradation, impulses
-and state noise, each flagged on the steps it touches.
+previous one holds until then, and a missed step's input never lands: the next input of the last
+plan that was on time flies instead (an MPC's ``planned_inputs``; flags "deadline_miss",
+"previous_plan_input"), else the fallback's ("simulator_fallback"). ``faults`` (a
+:class:`~.faults.FaultPlan`) adds actuator degradation, impulses and state noise, each flagged on
+the steps it touches.
 """
 from __future__ import annotations
 
@@ -68,6 +70,7 @@ class SimulationLog:
     meta: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)   # named parts of the solve time per step [s]
     compute_time: np.ndarray | None = None        # wall time of each controller.step call [s]
+    cpu_time: np.ndarray | None = None            # CPU time of this process during each call [s]
 
     @property
     def steps(self) -> int:
@@ -116,7 +119,7 @@ class SimulationLog:
         from .realtime import deadline_report
 
         compute = self.compute_time if self.compute_time is not None else self.solve_time
-        rep = deadline_report(compute, self.meta.get("deadline"), self.flags)
+        rep = deadline_report(compute, self.meta.get("deadline"), self.flags, self.cpu_time)
         rep["delay"] = self.meta.get("delay", "none")
         rep["reproducible"] = bool(self.meta.get("delay_reproducible", True) and rep["misses"] == 0
                                    and rep["time_guard_steps"] == 0)
@@ -140,8 +143,9 @@ class SimulationLog:
                   "status": np.array(self.status, dtype=str), "keepout_margin": self.keepout_margin,
                   "flags": np.array([",".join(f) for f in self.flags], dtype=str),
                   "messages": np.array(self.messages, dtype=str)}
-        if self.compute_time is not None:
-            arrays["compute_time"] = self.compute_time
+        for name in ("compute_time", "cpu_time"):
+            if getattr(self, name) is not None:
+                arrays[name] = getattr(self, name)
         arrays.update({f"constraint_{k}": v for k, v in self.constraints.items()})
         arrays.update({f"timing_{k}": v for k, v in self.timings.items()})
         with atomic_path(paths["log"]) as tmp:
@@ -159,7 +163,8 @@ class SimulationLog:
             return cls(controller, d["t"], d["x"], d["u"], d["u_commanded"], d["x_reference"], d["solve_time"],
                        d["iterations"], d["status"].tolist(), [f.split(",") if f else [] for f in d["flags"].tolist()],
                        d["messages"].tolist(), cons, d["keepout_margin"], timings=timings,
-                       compute_time=d["compute_time"] if "compute_time" in d.files else None)
+                       compute_time=d["compute_time"] if "compute_time" in d.files else None,
+                       cpu_time=d["cpu_time"] if "cpu_time" in d.files else None)
 
 
 def _stat(fn, arr) -> float:
@@ -230,20 +235,21 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
     xs = np.empty((n_steps + 1, nx))
     us = np.empty((n_steps, nu))
     ucmd = np.full((n_steps, nu), np.nan)
-    solve, compute, iters = np.zeros(n_steps), np.zeros(n_steps), np.zeros(n_steps, dtype=int)
+    solve, compute, cpu, iters = np.zeros(n_steps), np.zeros(n_steps), np.zeros(n_steps), np.zeros(n_steps, dtype=int)
     status, flags, messages, cons, timings = [], [], [], {}, {}
     xs[0] = x
     controller.reset(reference, x)
     commit = getattr(controller, "commit", None)
     held = box.clip(reference.input_at(t0))           # what the actuators hold before the first input lands
+    plan = None                                       # (step, planned inputs) of the last step on time
     if delay is not None and commit is not None:
         commit(held)
     for k in range(n_steps):
         t = ts[k]
         seen = x + rng.normal(size=nx) * noise if noise is not None else x
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         u, info = _safe_step(controller, t, seen)
-        compute[k] = time.perf_counter() - start
+        compute[k], cpu[k] = time.perf_counter() - start, time.process_time() - cpu_start
         ucmd[k] = u if u is not None else np.nan
         if info.status == "failed" or u is None or not np.all(np.isfinite(u)):
             if "non_finite_input" not in info.flags and u is not None and not np.all(np.isfinite(u)):
@@ -260,9 +266,11 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
         if compute[k] > deadline:
             info.flags.append("deadline_miss")
             if delay is not None and "simulator_fallback" not in info.flags:
-                # the late input never lands: the executive flies the fallback's input instead
-                u = _backup_input(backup, t, seen, info, nu)
-                info.flags.append("simulator_fallback")
+                # the late input never lands: the executive flies the next input of the last plan
+                # that was on time (an MPC's), else the fallback's
+                u = _late_input(plan, k, backup, t, seen, info, nu)
+        elif info.planned_inputs is not None:
+            plan = (k, np.asarray(info.planned_inputs, dtype=float))
         if saturate:
             clipped = plant_box.clip(u)
             if np.any(clipped != u):
@@ -311,7 +319,17 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
     if hasattr(plant, "layout"):
         meta.update(state_names=plant.layout.state_names(), input_names=plant.layout.input_names())
     return SimulationLog(getattr(controller, "name", type(controller).__name__), ts, xs, us, ucmd, x_ref, solve,
-                         iters, status, flags, messages, cons, margin, meta, timings, compute)
+                         iters, status, flags, messages, cons, margin, meta, timings, compute, cpu)
+
+
+def _late_input(plan, k: int, backup, t: float, x: np.ndarray, info: StepInfo, nu: int) -> np.ndarray:
+    """The input flown when step k missed its deadline: stage k - j of the plan of step j (the last
+    on time), else the fallback's (flag "simulator_fallback")."""
+    if plan is not None and 0 < k - plan[0] < len(plan[1]):
+        info.flags.append("previous_plan_input")
+        return plan[1][k - plan[0]].copy()
+    info.flags.append("simulator_fallback")
+    return _backup_input(backup, t, x, info, nu)
 
 
 def _integrate(plant, x: np.ndarray, pieces, extra, h: float) -> np.ndarray:

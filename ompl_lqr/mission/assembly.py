@@ -217,8 +217,9 @@ class AssemblyMission:
                 f"(clearance {report.minimum:.3f} m)"]
             keep, more = self.book_leg(leg, task, flown, keep, result)
             problems += more
-            if getattr(tracked, "log", None) is not None and getattr(tracked.log, "compute_time", None) is not None:
-                result.compute_times[leg.name] = tracked.log.compute_time
+            for name, store in (("compute_time", result.compute_times), ("cpu_time", result.cpu_times)):
+                if getattr(getattr(tracked, "log", None), name, None) is not None:
+                    store[leg.name] = getattr(tracked.log, name)
             leg.files = self._save_leg(leg, trajectories, tracked, result.waypoints.get(leg.name))
             result.trajectories[leg.name] = trajectories
             leg.status, leg.reason = ("failed", "; ".join(problems)) if problems else ("ok", "")

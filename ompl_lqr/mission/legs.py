@@ -121,7 +121,7 @@ def track_leg(robot, reference: Trajectory, x0, keepouts, settings, *, joint_tar
     the deadline and the time budgets (:mod:`ompl_lqr.control.realtime`). ``plant``: the simulated
     robot (default ``robot``, the controller's model; another one for a model mismatch);
     ``faults``: a :class:`~ompl_lqr.control.faults.FaultPlan` for this flight."""
-    from ..control.realtime import DelayCompensated
+    from ..control.realtime import compensated
     from ..control.reference import full_state_reference
     from ..control.simulator import simulate
 
@@ -130,9 +130,7 @@ def track_leg(robot, reference: Trajectory, x0, keepouts, settings, *, joint_tar
     controller, reused = (controllers or ControllerPool()).get(robot, keepouts, settings)
     build = time.perf_counter() - start
     delay, deadline = realtime_model(settings)
-    flying = faults.wrap(controller) if faults is not None else controller
-    if delay is not None and delay.reproducible:
-        flying = DelayCompensated(flying, robot, delay.latency_for(settings.dt, 0.0))
+    flying = compensated(faults.wrap(controller) if faults is not None else controller, robot, delay, settings.dt)
     log = simulate(robot if plant is None else plant, flying, reference, x0,
                    duration=reference.duration + settings.settle_time,
                    keepouts=keepouts.ellipsoids if len(keepouts.ellipsoids) else None, delay=delay,

@@ -193,9 +193,11 @@ def realtime_section(result) -> list[str]:
     fmt = (lambda v: "-" if v is None else f"{v:.1f} ms")
     lines = ["", "## Real time", "",
              f"Computation delay: {rt['delay']}; deadline {rt['deadline_ms']} ms (the control period). Deadline misses: "
-             f"**{rt['misses']}** over {rt['steps']} control steps"
+             f"**{rt['misses']}** over {rt['steps']} control steps ({rt['cpu_misses']} of them with the CPU time alone "
+             "over the deadline; the rest waited for the CPU on a shared machine)"
              + (f" (legs {', '.join(rt['legs_with_misses'])})" if rt["legs_with_misses"] else "")
-             + f"; computation time p99 {fmt(cm['p99'])}, max {fmt(cm['max'])}; steps where a solver's wall-clock "
+             + f"; computation time p99 {fmt(cm['p99'])}, max {fmt(cm['max'])} (CPU time p99 "
+             f"{fmt(rt['cpu_ms']['p99'])}, max {fmt(rt['cpu_ms']['max'])}); steps where a solver's wall-clock "
              f"guard bound: {rt['time_guard_steps']}.",
              "",
              "Bit-reproducible: " + ("**yes** (iteration budgets, a fixed computation delay, no guard bound, no miss)"

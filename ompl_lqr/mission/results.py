@@ -60,6 +60,7 @@ class MissionResult:
     report: str | None = None                          # report.md once written
     resumed_legs: int = 0                              # legs restored from an earlier run
     compute_times: dict = field(default_factory=dict)  # leg name -> (K,) wall time of each control step [s]
+    cpu_times: dict = field(default_factory=dict)      # leg name -> (K,) CPU time of each control step [s]
 
     @property
     def parts_placed(self) -> int:
@@ -69,13 +70,14 @@ class MissionResult:
         """Deadline misses and computation times over every flown leg (per leg: ``leg.tracking``)."""
         legs = [leg.tracking.get("realtime") for leg in self.legs if leg.tracking.get("realtime")]
         times = np.concatenate(list(self.compute_times.values())) * 1e3 if self.compute_times else np.zeros(0)
+        cpu = np.concatenate(list(self.cpu_times.values())) * 1e3 if self.cpu_times else np.zeros(0)
         rt = self.scenario.controller.realtime
         return {"delay": legs[0]["delay"] if legs else str(rt.delay),
                 "deadline_ms": legs[0]["deadline_ms"] if legs else None,
                 "misses": sum(d["misses"] for d in legs), "time_guard_steps": sum(d["time_guard_steps"] for d in legs),
+                "cpu_misses": sum(d.get("cpu_misses", 0) for d in legs),
                 "legs_with_misses": [leg.name for leg in self.legs if (leg.tracking.get("realtime") or {}).get("misses")],
-                "compute_ms": {"p99": float(np.percentile(times, 99)) if times.size else None,
-                               "max": float(times.max()) if times.size else None},
+                "compute_ms": _p99_max(times), "cpu_ms": _p99_max(cpu),
                 "steps": int(times.size)}
 
     def reproducible(self) -> dict:
@@ -94,3 +96,7 @@ class MissionResult:
                 "run": dict(self.run), "report": self.report, "resumed_legs": self.resumed_legs,
                 "realtime": self.realtime(), "reproducible": self.reproducible(),
                 "legs": [leg.as_dict() for leg in self.legs]}
+
+
+def _p99_max(ms: np.ndarray) -> dict:
+    return {"p99": float(np.percentile(ms, 99)) if ms.size else None, "max": float(ms.max()) if ms.size else None}

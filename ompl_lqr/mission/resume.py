@@ -57,8 +57,9 @@ def restore(mission, result, previous: dict):
                 result.waypoints[leg.name] = (d["times"], d["points"])
         if "flown_log" in leg.files:
             with np.load(out / leg.files["flown_log"]) as d:
-                if "compute_time" in d.files:
-                    result.compute_times[leg.name] = d["compute_time"]
+                for name, store in (("compute_time", result.compute_times), ("cpu_time", result.cpu_times)):
+                    if name in d.files:
+                        store[leg.name] = d[name]
         x = trajectories["flown"].x[-1].copy()
     names = {doc["name"] for doc in kept}
     legs_dir = out / "legs"
