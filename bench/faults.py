@@ -56,7 +56,8 @@ def run_one(parts: int, faults: dict, out: Path, seed: int) -> dict:
     return {"status": result.status, "reason": result.reason, "parts_placed": result.parts_placed, "parts": parts,
             "min_clearance_m": min(clear) if clear else None, "max_placement_error_m": max(errors) if errors else None,
             "violations": sum(1 for leg in result.legs if leg.clearance and not leg.clearance.get("clear", True)),
-            "deadline_misses": rt["misses"], "time_guard_steps": rt["time_guard_steps"], "flags": flags,
+            "deadline_misses": rt["misses"], "cpu_misses": rt["cpu_misses"], "cpu_max_ms": rt["cpu_ms"]["max"],
+            "time_guard_steps": rt["time_guard_steps"], "flags": flags,
             "wall_s": wall}
 
 
@@ -92,7 +93,8 @@ def main(argv=None) -> int:
     head = (f"`python bench/faults.py --parts {args.parts} --kinds {args.kinds} --only {args.only}`, "
             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}\n\n")
     table = "\n".join(["| kind | severity | status | parts | min clearance [m] | max placement error [m] | "
-                       "deadline misses | guard bound | fault flags |", "|" + "---|" * 9] + [_line(r) for r in rows])
+                       "deadline misses (wall / CPU) | guard bound | fault flags |", "|" + "---|" * 9]
+                      + [_line(r) for r in rows])
     out.mkdir(parents=True, exist_ok=True)
     (out / "faults.md").write_text(head + table + "\n")
     (out / "faults.json").write_text(json.dumps(rows, indent=2, default=float) + "\n")
@@ -107,7 +109,7 @@ def _line(r: dict) -> str:
     status = r["status"] if r["status"] == "complete" else f"**{r['status']}** ({r['reason'][:90]})"
     return (f"| {r['kind']} | {r['severity']} | {status} | {r['parts_placed']}/{r['parts']} | "
             f"{fmt(r['min_clearance_m'], '{:.3f}')} | {fmt(r['max_placement_error_m'], '{:.4f}')} | "
-            f"{r['deadline_misses']} | {r['time_guard_steps']} | {injected} |")
+            f"{r['deadline_misses']} / {r['cpu_misses']} | {r['time_guard_steps']} | {injected} |")
 
 
 if __name__ == "__main__":
