@@ -374,9 +374,10 @@ TIMING_KEYS = {"wall_time_s", "planning_time_s", "postprocess_s", "build_time_s"
 
 
 def _untimed(doc):
-    """A summary or leg dict without its timing fields (wall clock, solve and computation times)."""
+    """A summary or leg dict without its timing fields (wall clock, solve and computation times,
+    the deadline-miss counts: measurements, which under the fixed delay change no trajectory)."""
     if isinstance(doc, dict):
-        return {k: _untimed(v) for k, v in doc.items() if k not in TIMING_KEYS}
+        return {k: _untimed(v) for k, v in doc.items() if k not in TIMING_KEYS and k != "deadline_miss"}
     if isinstance(doc, list):
         return [_untimed(v) for v in doc]
     return doc

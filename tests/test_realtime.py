@@ -92,23 +92,33 @@ def test_fractional_latency_switches_the_input_inside_the_step():
     assert log.x[3, 0] == pytest.approx(p, abs=1e-12) and log.x[3, 1] == pytest.approx(v, abs=1e-12)
 
 
-def test_deadline_miss_is_counted_and_its_late_input_never_lands():
+def test_deadline_miss_is_counted_and_under_a_fixed_latency_changes_nothing():
     """Step 2 computes 0.5 s against a 0.25 s deadline (the others take microseconds: wide margins
-    for a loaded machine): flagged, counted, and (with a delay model) the fallback's input (the
-    reference's feed-forward, 0 here) flies instead of 0.3."""
+    for a loaded machine): flagged and counted; under the fixed one-step latency the flight does not
+    depend on it (the input still lands one step later, the run stays reproducible)."""
     sys = double_integrator(1)
     ref = _line(sys)
     log = simulate(sys, Counting(sleep={2: 0.5}), ref, np.zeros(2), delay=ComputationDelay(), deadline=0.25)
-    assert "deadline_miss" in log.flags[2] and "simulator_fallback" in log.flags[2]
-    assert log.u[3, 0] == 0.0 and log.u[4, 0] == pytest.approx(0.4)
+    assert "deadline_miss" in log.flags[2] and "simulator_fallback" not in log.flags[2]
+    np.testing.assert_allclose(log.u[:, 0], [0.0] + [0.1 * (k + 1) for k in range(log.steps - 1)])
     rt = log.summary()["realtime"]
     assert rt["misses"] == 1 and rt["miss_steps"] == [2] and rt["compute_ms"]["max"] >= 500.0
-    assert not rt["reproducible"] and rt["deadline_ms"] == pytest.approx(250.0)
+    assert rt["reproducible"] and rt["deadline_ms"] == pytest.approx(250.0)
     # it slept: wall clock, not CPU (on a shared machine: the scheduler's miss, not the controller's)
     assert rt["cpu_misses"] == 0 and rt["cpu_ms"]["max"] < 250.0
-    # without a delay model the miss is counted, the input still used
     instant = simulate(sys, Counting(sleep={2: 0.5}), ref, np.zeros(2), deadline=0.25)
     assert "deadline_miss" in instant.flags[2] and instant.u[2, 0] == pytest.approx(0.3)
+
+
+def test_under_the_measured_delay_a_late_input_never_lands():
+    """Measured delay: step 2's 0.5 s computation holds the previous input (0.2) over the whole
+    step and its own (0.3) is dropped for the fallback's (the reference's feed-forward, 0)."""
+    sys = double_integrator(1)
+    log = simulate(sys, Counting(sleep={2: 0.5}), _line(sys), np.zeros(2), delay=ComputationDelay("measured"),
+                   deadline=0.25)
+    assert {"deadline_miss", "simulator_fallback"} <= set(log.flags[2])
+    assert log.u[1, 0] == pytest.approx(0.2) and log.u[2, 0] == pytest.approx(0.2) and log.u[3, 0] == pytest.approx(0.4)
+    assert log.u_commanded[2, 0] == pytest.approx(0.3) and not log.summary()["realtime"]["reproducible"]
 
 
 class Planning(Counting):
@@ -121,12 +131,14 @@ class Planning(Counting):
 
 
 def test_a_missed_step_flies_the_next_input_of_the_last_plan_on_time():
-    """Steps 2 and 3 miss: each flies stage k - 1 of step 1's plan (11, 12), not the fallback."""
+    """Measured delay, steps 2 and 3 miss: each flies stage k - 1 of step 1's plan (11, 12) instead
+    of its late input; step 3's whole interval holds 11."""
     sys = double_integrator(1)
-    log = simulate(sys, Planning(sleep={2: 0.5, 3: 0.5}), _line(sys), np.zeros(2), delay=ComputationDelay(),
-                   deadline=0.25)
-    assert log.u[3, 0] == 11.0 and log.u[4, 0] == 12.0 and log.u[5, 0] == pytest.approx(0.5)
-    assert {"deadline_miss", "previous_plan_input"} <= set(log.flags[2]) and "simulator_fallback" not in log.flags[2]
+    log = simulate(sys, Planning(sleep={2: 0.5, 3: 0.5}), _line(sys), np.zeros(2),
+                   delay=ComputationDelay("measured"), deadline=0.25)
+    assert log.u[3, 0] == 11.0 and log.u[4, 0] == pytest.approx(0.5)
+    for k in (2, 3):
+        assert {"deadline_miss", "previous_plan_input"} <= set(log.flags[k]) and "simulator_fallback" not in log.flags[k]
 
 
 def test_deadline_report_counts_against_the_deadline():
@@ -174,13 +186,13 @@ def test_delay_compensation_recovers_tracking_lost_to_the_delay():
 
 
 def test_every_controller_gets_a_budget_scaled_to_the_deadline():
-    assert time_budget(0.1) == pytest.approx(0.06)
+    assert time_budget(0.1) == pytest.approx(0.08)
     panoc = realtime_settings("nmpc", 0.1)
-    assert panoc["max_time"] == pytest.approx(0.06)
+    assert panoc["max_time"] == pytest.approx(0.08)
     assert panoc["max_iter"] == ITERATION_CAPS["nmpc"]["max_iter"]
     slow = realtime_settings("nmpc", 0.2)                             # twice the period: twice the caps
     assert slow["solver_options"]["panoc"]["max_iter"] == 2 * panoc["solver_options"]["panoc"]["max_iter"]
-    assert realtime_settings("ltv-mpc", 0.1) == {"max_time": pytest.approx(0.06), "osqp": {"max_iter": 1500}}
+    assert realtime_settings("ltv-mpc", 0.1) == {"max_time": pytest.approx(0.08), "osqp": {"max_iter": 1500}}
     assert "max_time" not in realtime_settings("nmpc-ms", 0.1)        # sqpmethod cannot stop on the clock
     assert set(GUARDED) <= set(ITERATION_CAPS) | {"lqr"}
     with pytest.raises(InputError, match="deadline"):

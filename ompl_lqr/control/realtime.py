@@ -12,12 +12,14 @@ one acts from t_k + L. L is
 * ``measured``: the step's measured computation time (realistic, not reproducible).
 
 The deadline is the control period: a step whose computation (measured by the simulator around
-``controller.step``) takes longer is a *deadline miss*; with a delay model the late input is
-discarded and the next input of the last plan that was on time flies instead (an MPC reports its
-plan: ``StepInfo.planned_inputs``; flags "deadline_miss", "previous_plan_input"), else the
-simulator's fallback input ("simulator_fallback"). Holding the last input instead ran away on
-bench-mpc when PANOC missed 30 steps in a row; the reference's feed-forward (the fallback) took
-PANOC into a keep-out the reference grazes. Misses are counted per run
+``controller.step``) takes longer is a *deadline miss*, flagged and counted (:func:`deadline_report`)
+whatever the model. Under a fixed latency the flight goes on as if the input had been ready (the
+trajectory must not depend on the machine's load; the count says the controller would have been
+late). Under the measured delay the late input is discarded and the next input of the last plan
+that was on time flies instead (an MPC reports its plan: ``StepInfo.planned_inputs``; flag
+"previous_plan_input"), else the simulator's fallback input ("simulator_fallback"). Holding the
+last input instead ran away on bench-mpc when PANOC missed 30 steps in a row; the reference's
+feed-forward (the fallback) took PANOC into a keep-out the reference grazes. Misses are counted per run
 (:func:`deadline_report`) whatever the delay model.
 
 Time budgets (:func:`realtime_settings`): every controller gets (1) deterministic iteration caps
@@ -45,11 +47,12 @@ from ..model.discretize import rk4_step
 from .base import Controller, StepInfo
 
 MODES = ("fixed", "measured")
-GUARD_FRACTION = 0.6          # the solvers' wall-clock limit: 60 % of the deadline (room for the step's overhead)
+GUARD_FRACTION = 0.8          # the solvers' wall-clock limit: 80 % of the deadline (room for the step's overhead)
 REFERENCE_PERIOD = 0.1        # the caps below are for this period [s]; they scale linearly with the deadline
 # Deterministic per-step iteration caps for a 100 ms deadline (measured on bench-mpc, docs/benchmarks.md):
 # PANOC ~0.2 ms per inner iteration quiet (0.6 ms at load 4.6 on the 2 cores), SQP + HPIPM ~1.5 ms per
-# iteration, OSQP ~15 us per iteration.
+# iteration, OSQP ~15 us per iteration. Capped, no step took more than 44 ms of CPU time (bench-mpc,
+# the 10-part mission): the guard binds only when the process waits for the CPU.
 ITERATION_CAPS = {
     "nmpc": {"max_iter": 3, "solver_options": {"panoc": {"max_iter": 25}}},       # <= 75 PANOC iterations
     "nmpc-alpaqa-plugin": {"max_iter": 3},

@@ -11,13 +11,14 @@ step is flagged and the fallback input is used (``fallback``: a Controller, or b
 reference input at that time, saturated). Everything lands in the :class:`SimulationLog`.
 
 Real time (:mod:`.realtime`): the simulator measures each ``controller.step`` call; a call longer
-than ``deadline`` (default: the control period) is a deadline miss. With ``delay`` (a
-:class:`~.realtime.ComputationDelay`) the input computed at t_k reaches the plant at t_k + L; the
-previous one holds until then, and a missed step's input never lands: the next input of the last
-plan that was on time flies instead (an MPC's ``planned_inputs``; flags "deadline_miss",
-"previous_plan_input"), else the fallback's ("simulator_fallback"). ``faults`` (a
-:class:`~.faults.FaultPlan`) adds actuator degradation, impulses and state noise, each flagged on
-the steps it touches.
+than ``deadline`` (default: the control period) is a deadline miss (flag "deadline_miss", counted).
+With ``delay`` (a :class:`~.realtime.ComputationDelay`) the input computed at t_k reaches the plant
+at t_k + L; the previous one holds until then. A fixed latency keeps the flight independent of
+timing (a miss is reported, the input still lands at t_k + L); with the measured delay a missed
+step's input never lands: the next input of the last plan that was on time flies instead (an MPC's
+``planned_inputs``; flag "previous_plan_input"), else the fallback's ("simulator_fallback").
+``faults`` (a :class:`~.faults.FaultPlan`) adds actuator degradation, impulses and state noise,
+each flagged on the steps it touches.
 """
 from __future__ import annotations
 
@@ -47,7 +48,7 @@ log = logging.getLogger(__name__)
 @dataclass
 class SimulationLog:
     """Per-step record of a closed-loop run: states x[0..K], inputs u[0..K-1] (acting on the plant
-    at t_k, before the disturbance: with a computation delay, the one still held from the step
+    over most of [t_k, t_k+1), before the disturbance: one step late, the one held from the step
     before), commanded inputs (the controller's raw output at step k), solve times [s] (the
     controller's own), computation times [s] (the simulator's clock around each step call: what the
     deadline is checked against), iterations, statuses, flags, messages, named constraint margins
@@ -115,14 +116,14 @@ class SimulationLog:
 
     def realtime(self) -> dict:
         """Deadline misses and computation times (:func:`~.realtime.deadline_report`), the delay
-        model, and whether the run is bit-reproducible (fixed delay, no miss, no guard bound)."""
+        model, and whether the flight is bit-reproducible: it depended on no clock (a fixed or no
+        delay, no solver guard bound; with the measured delay never)."""
         from .realtime import deadline_report
 
         compute = self.compute_time if self.compute_time is not None else self.solve_time
         rep = deadline_report(compute, self.meta.get("deadline"), self.flags, self.cpu_time)
         rep["delay"] = self.meta.get("delay", "none")
-        rep["reproducible"] = bool(self.meta.get("delay_reproducible", True) and rep["misses"] == 0
-                                   and rep["time_guard_steps"] == 0)
+        rep["reproducible"] = bool(self.meta.get("delay_reproducible", True) and rep["time_guard_steps"] == 0)
         return rep
 
     def to_trajectory(self) -> Trajectory:
@@ -265,9 +266,9 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
             info.flags.append("injected_noise")
         if compute[k] > deadline:
             info.flags.append("deadline_miss")
-            if delay is not None and "simulator_fallback" not in info.flags:
-                # the late input never lands: the executive flies the next input of the last plan
-                # that was on time (an MPC's), else the fallback's
+            if delay is not None and not delay.reproducible and "simulator_fallback" not in info.flags:
+                # measured delay: the late input never lands; the executive flies the next input of
+                # the last plan that was on time (an MPC's), else the fallback's
                 u = _late_input(plan, k, backup, t, seen, info, nu)
         elif info.planned_inputs is not None:
             plan = (k, np.asarray(info.planned_inputs, dtype=float))
@@ -293,7 +294,7 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
         if impulse is not None:
             extra = extra + impulse
         latency = 0.0 if delay is None else delay.latency_for(dt, compute[k])
-        us[k] = held if latency > 0 else u
+        us[k] = held if latency > 0.5 * dt else u      # the input acting over most of the step
         x = _integrate(plant, x, [(latency, held), (dt - latency, u)], extra, dt / int(substeps))
         held = u
         if delay is not None and commit is not None:
