@@ -331,23 +331,48 @@ def test_faults_reach_the_tracker_on_the_mission_clock_and_the_payload_can_stay_
 
 @pytest.mark.slow
 def test_same_seed_gives_bit_identical_missions_in_separate_processes(tmp_path):
-    """`ompl-lqr assemble --parts 2` twice with the same seed, each in its own process: with the
-    default budgets (planner iterations, a fixed computation delay, iteration-capped solvers) the
-    trajectory files and the summaries (timing fields aside) are identical. A run whose wall-clock
-    guard bound or that missed a deadline (an overloaded machine) must say so, and then nothing may
-    differ before the first leg either run flagged."""
+    """`ompl-lqr assemble --parts 2` with the same seed, each in its own process: twice straight, and
+    once SIGKILLed as leg 4 starts and then resumed (`--resume`). With the default budgets (planner
+    iterations, a fixed computation delay, iteration-capped solvers) the trajectory files and the
+    summaries (timing fields aside) of all three are identical. A run whose wall-clock guard bound
+    (an overloaded machine) must say so, and then nothing may differ before the first leg either run
+    flagged."""
     import os
+    import signal
     import subprocess
     import sys
+    import time
 
     root = Path(__file__).resolve().parent.parent
-    outs = [tmp_path / "a", tmp_path / "b"]
-    for out in outs:
-        proc = subprocess.run([sys.executable, "-m", "ompl_lqr.cli", "-q", "--seed", "7", "assemble", "--parts", "2",
-                               "--out", str(out), "--no-progress"], cwd=root, capture_output=True, text=True,
-                              env={**os.environ, "PYTHONPATH": str(root)}, timeout=900)
+    env = {**os.environ, "PYTHONPATH": str(root)}
+
+    def command(out, *extra):
+        return [sys.executable, "-m", "ompl_lqr.cli", "-q", "--seed", "7", "assemble", "--parts", "2", "--out",
+                str(out), "--no-progress", *extra]
+
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    for out in (a, b):
+        proc = subprocess.run(command(out), cwd=root, capture_output=True, text=True, env=env, timeout=900)
         assert proc.returncode == 0, proc.stderr[-2000:]
-    a, b = (json.loads((out / "summary.json").read_text()) for out in outs)
+    killed = subprocess.Popen(command(c), cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 600
+    while not (c / "legs" / "04_to_printer_part1" / "scene.yaml").exists():
+        assert killed.poll() is None and time.time() < deadline, "the mission ended before it could be killed"
+        time.sleep(0.1)
+    os.kill(killed.pid, signal.SIGKILL)
+    killed.wait(30)
+    proc = subprocess.run(command(c, "--resume"), cwd=root, capture_output=True, text=True, env=env, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    resumed = json.loads((c / "summary.json").read_text())
+    assert resumed["resumed_legs"] == 4 and resumed["status"] == "complete"
+    _same_flights(a, b)
+    _same_flights(a, c)
+
+
+def _same_flights(dir_a: Path, dir_b: Path) -> None:
+    """Two mission folders fly the same legs bit for bit (up to the first leg either flagged as
+    timing-dependent, all of them when neither did)."""
+    a, b = (json.loads((d / "summary.json").read_text()) for d in (dir_a, dir_b))
     assert a["reproducible"]["planning"] and b["reproducible"]["planning"]
     flagged = [i for i, (la, lb) in enumerate(zip(a["legs"], b["legs"]))
                if not (la["tracking"]["realtime"]["reproducible"] and lb["tracking"]["realtime"]["reproducible"])]
@@ -358,15 +383,16 @@ def test_same_seed_gives_bit_identical_missions_in_separate_processes(tmp_path):
         traj = {k: v for k, v in la["files"].items() if k in ("planned", "smoothed", "retimed", "flown")}
         assert set(traj) >= {"flown", "retimed"}
         for kind, rel in traj.items():            # bit for bit (zip time stamps aside: compare the arrays)
-            ta, tb = Trajectory.load(outs[0] / rel), Trajectory.load(outs[1] / rel)
+            ta, tb = Trajectory.load(dir_a / rel), Trajectory.load(dir_b / rel)
             for name in ("t", "x", "u"):
                 assert getattr(ta, name).tobytes() == getattr(tb, name).tobytes(), (la["name"], kind, name)
             assert ta.meta == tb.meta
         if "scene" in la["files"]:
-            assert (outs[0] / la["files"]["scene"]).read_text() == (outs[1] / lb["files"]["scene"]).read_text()
+            assert (dir_a / la["files"]["scene"]).read_text() == (dir_b / lb["files"]["scene"]).read_text()
         assert _untimed(la) == _untimed(lb)
     if first_flagged == len(a["legs"]):
-        assert _untimed(a) == _untimed(b)
+        assert _untimed({k: v for k, v in a.items() if k != "resumed_legs"}) == \
+            _untimed({k: v for k, v in b.items() if k != "resumed_legs"})
 
 
 TIMING_KEYS = {"wall_time_s", "planning_time_s", "postprocess_s", "build_time_s", "solve_time_ms", "timings_ms",

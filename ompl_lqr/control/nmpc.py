@@ -171,6 +171,8 @@ class NonlinearMPC(Controller):
         key = self._QN.tobytes()
         if key not in self._solvers:
             self._solvers[key] = self._build(QN)
+        else:   # a solver built for an earlier reference: its scaling must not depend on that history
+            self.backend.rescale(self._solvers[key][1], self._solvers[key][0], QN, self._scaling_point)
         self.nlp, self.S, self._shift_w, self._shift_g = self._solvers[key]
 
     def _build(self, QN):

@@ -99,6 +99,9 @@ class SolverBackend:
         ``scaling_point(nlp) -> (w, p)``: a typical point, for back-ends that scale."""
         raise NotImplementedError
 
+    def rescale(self, solver, nlp: Nlp, P_N: np.ndarray, scaling_point) -> None:
+        """Re-take a built solver's scaling at a new reference's point (back-ends that scale)."""
+
 
 # ---------------------------------------------------------------------------- CasADi nlpsol
 class _Nlpsol(SolverBackend):
@@ -248,6 +251,12 @@ class Panoc(SolverBackend):
         if s.scaling:
             S.set_scaling(self._gauss_newton_scaling(nlp0, P_N, *scaling_point(nlp0)))
         return nlp0, S
+
+    def rescale(self, solver, nlp: Nlp, P_N: np.ndarray, scaling_point) -> None:
+        # the same reference gives the same scaling whichever references came before (a resumed
+        # mission flies what a straight one does)
+        if self.settings.scaling:
+            solver.set_scaling(self._gauss_newton_scaling(nlp, P_N, *scaling_point(nlp)))
 
     def _gauss_newton_scaling(self, nlp, P_N, w0, par) -> np.ndarray:
         """1 / sqrt(diag) of the Gauss-Newton Hessian of the cost (terminal weight P_N) at the
