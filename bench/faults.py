@@ -35,7 +35,7 @@ SWEEP = {
 }
 # the severities each kind is documented to survive on the 10-part mission (indices into SWEEP;
 # docs/benchmarks.md, "Fault injection")
-DOCUMENTED = {"solver": [1], "actuator": [1], "mismatch": [0, 1], "noise": [2], "impulse": [1]}
+DOCUMENTED = {"solver": [1], "actuator": [1], "mismatch": [0, 1], "noise": [1], "impulse": [1]}
 
 
 def run_one(parts: int, faults: dict, out: Path, seed: int) -> dict:

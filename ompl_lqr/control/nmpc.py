@@ -24,11 +24,9 @@ stopped at the iteration limit that meets the constraints to ``feasibility_tol``
 Warm start: the previous solution shifted by one stage (last stage repeated) and its multipliers.
 On a failure (solver status, non-finite result, constraint violation) or a time-out the step uses the
 previous plan shifted by one more stage (flag "shifted_plan"); once the plan is used up, the LQR law
-about the reference, u = u_ref + K (x - x_ref) (flag "lqr"). The status says which. ``max_time`` is
-a wall-clock guard (:mod:`.realtime`): passed to the solver's own limit where it has one (alpaqa,
-ipopt; a feasible iterate it stopped at is used: status "timeout", flags "time_guard",
-"best_iterate"), else checked after the solve (a late answer is not used). :meth:`step_failed`
-runs the failure path on purpose (fault injection, :mod:`.faults`).
+about the reference, u = u_ref + K (x - x_ref) (flag "lqr"). The status says which. ``max_time``:
+the wall-clock guard of :mod:`.realtime` (docs/nmpc.md); :meth:`step_failed`: the failure path on
+purpose (fault injection, :mod:`.faults`).
 """
 from __future__ import annotations
 
@@ -319,8 +317,7 @@ class NonlinearMPC(Controller):
             accepted = usable and feasible and (converged or self.accept_inexact)
             if accepted and not converged:
                 info.flags.append("inexact")
-        # the wall-clock guard: the solver's own limit stopped it (its iterate may still be usable), or
-        # a solver without one ran past max_time (its late answer is not used)
+        # the guard: the solver's own clock stopped it (its iterate may do), or one without a clock ran late
         stopped_on_time = any(word in status_text.lower() for word in ("maxtime", "walltime", "time_limit"))
         timed_out = stopped_on_time or (self.max_time is not None and elapsed > self.max_time)
         info.message = error or status_text

@@ -194,16 +194,16 @@ def realtime_section(result) -> list[str]:
     lines = ["", "## Real time", "",
              f"Computation delay: {rt['delay']}; deadline {rt['deadline_ms']} ms (the control period). Deadline misses: "
              f"**{rt['misses']}** over {rt['steps']} control steps ({rt['cpu_misses']} of them with the CPU time alone "
-             "over the deadline; the rest waited for the CPU on a shared machine)"
+             "over the deadline: any other waited for the CPU on a shared machine)"
              + (f" (legs {', '.join(rt['legs_with_misses'])})" if rt["legs_with_misses"] else "")
              + f"; computation time p99 {fmt(cm['p99'])}, max {fmt(cm['max'])} (CPU time p99 "
              f"{fmt(rt['cpu_ms']['p99'])}, max {fmt(rt['cpu_ms']['max'])}); steps where a solver's wall-clock "
              f"guard bound: {rt['time_guard_steps']}.",
              "",
-             "Bit-reproducible: " + ("**yes** (iteration budgets, a fixed computation delay, no guard bound, no miss)"
+             "Bit-reproducible: " + ("**yes** (iteration budgets, a fixed computation delay, no guard bound)"
                                      if rep["all"] else
                                      f"**no** (planning: {'yes' if rep['planning'] else 'no: a wall-clock budget bound'}; "
-                                     f"control: {'yes' if rep['control'] else 'no: a deadline miss, a guard bound or a measured delay'})")]
+                                     f"control: {'yes' if rep['control'] else 'no: a solver guard bound, or the measured delay'})")]
     return lines
 
 
