@@ -49,8 +49,8 @@ AssemblyMission(Scenario.load().with_overrides(parts=2), out, planner=straight_p
 """
 
 
-def killed_run(tmp_path) -> Path:
-    """A 2-part stand-in mission SIGKILLed inside leg 3; returns its output folder."""
+def killed_run(tmp_path, sig=signal.SIGKILL) -> Path:
+    """A 2-part stand-in mission sent ``sig`` inside leg 3; returns its output folder."""
     out, marker = tmp_path / "killed", tmp_path / "marker"
     child = subprocess.Popen([sys.executable, "-c", CHILD.format(root=str(ROOT), tests=str(TESTS)), str(out),
                               str(marker)], env={**os.environ, "PYTHONPATH": str(ROOT)})
@@ -60,8 +60,9 @@ def killed_run(tmp_path) -> Path:
             assert child.poll() is None, "the mission process ended before it was killed"
             assert time.time() < deadline, "the mission never reached leg 3"
             time.sleep(0.2)
-        os.kill(child.pid, signal.SIGKILL)
-        assert child.wait(30) == -signal.SIGKILL
+        os.kill(child.pid, sig)
+        code = child.wait(30)
+        assert code == -signal.SIGKILL if sig == signal.SIGKILL else code != 0
     finally:
         if child.poll() is None:
             child.kill()
@@ -95,6 +96,15 @@ def test_sigkilled_mission_reads_as_stopped_and_a_rerun_starts_clean(tmp_path, a
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "complete" and runstate.effective_status(summary) == "complete"
     assert summary["run"]["pid"] == os.getpid() and "finished_at" in summary["run"]
+
+
+@pytest.mark.slow
+def test_sigterm_interrupts_the_mission_and_says_so(tmp_path):
+    out = killed_run(tmp_path, signal.SIGTERM)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["reason"] == "terminated (SIGTERM)"
+    assert [leg["status"] for leg in summary["legs"]] == ["ok", "ok", "ok", "failed"]
+    assert summary["legs"][3]["reason"] == "stopped before the leg finished"
 
 
 def _parse(argv):

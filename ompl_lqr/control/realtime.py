@@ -51,8 +51,8 @@ GUARD_FRACTION = 0.8          # the solvers' wall-clock limit: 80 % of the deadl
 REFERENCE_PERIOD = 0.1        # the caps below are for this period [s]; they scale linearly with the deadline
 # Deterministic per-step iteration caps for a 100 ms deadline (measured on bench-mpc, docs/benchmarks.md):
 # PANOC ~0.2 ms per inner iteration quiet (0.6 ms at load 4.6 on the 2 cores), SQP + HPIPM ~1.5 ms per
-# iteration, OSQP ~15 us per iteration. Capped, no step took more than 44 ms of CPU time (bench-mpc,
-# the 10-part mission): the guard binds only when the process waits for the CPU.
+# iteration, OSQP ~15 us per iteration. Capped, no step took more than 49 ms of CPU time (bench-mpc,
+# the missions with and without faults): the guard binds only when the process waits for the CPU.
 ITERATION_CAPS = {
     "nmpc": {"max_iter": 3, "solver_options": {"panoc": {"max_iter": 25}}},       # <= 75 PANOC iterations
     "nmpc-alpaqa-plugin": {"max_iter": 3},

@@ -94,12 +94,12 @@ class AssemblyMission:
         folder; ``report``: also write the figures, replay and report.md (status "complete" only
         once they are written)."""
         sc, robot = self.scenario, self.robot
+        tasks = sc.tasks(robot)            # (a scenario error comes before the folder is touched)
+        x, keep = sc.start_state(robot), sc.initial_keepouts()
         previous = runstate.prepare(self.out_dir, resume)
-        tasks = sc.tasks(robot)
         timeline = Timeline(parts=[PartEvents(t.index, t.layer, t.target, t.pickup) for t in tasks])
         result = MissionResult(sc, tasks, [], timeline, self.out_dir, seed=self.seed)
         self.set_payload(0.0)
-        x, keep = sc.start_state(robot), sc.initial_keepouts()
         if previous is not None:           # a resume that cannot work is an InputError, before anything is written
             try:
                 x, keep = restoring.restore(self, result, previous)
