@@ -99,6 +99,9 @@ class SolverBackend:
         ``scaling_point(nlp) -> (w, p)``: a typical point, for back-ends that scale."""
         raise NotImplementedError
 
+    def rescale(self, solver, nlp: Nlp, P_N: np.ndarray, scaling_point) -> None:
+        """Re-take a built solver's scaling at a new reference's point (back-ends that scale)."""
+
 
 # ---------------------------------------------------------------------------- CasADi nlpsol
 class _Nlpsol(SolverBackend):
@@ -107,8 +110,12 @@ class _Nlpsol(SolverBackend):
     def options(self, nlp: Nlp) -> dict:
         raise NotImplementedError
 
+    def extra_options(self) -> dict:
+        """The settings' ``options`` as this solver takes them (merged over :meth:`options`)."""
+        return self.settings.options
+
     def build(self, nlp: Nlp, P_N: np.ndarray, scaling_point=None):
-        opts = merge_options(self.options(nlp), self.settings.options)
+        opts = merge_options(self.options(nlp), self.extra_options())
         start = time.perf_counter()
         S = ca.nlpsol(self.settings.label.replace("-", "_") + "_solver", self.plugin, nlp.nlp, opts)
         log.debug("%s: built %s (%s, %d variables, %d constraints) in %.2f s", self.settings.label, self.plugin,
@@ -127,6 +134,13 @@ class AlpaqaPlugin(_Nlpsol):
         if s.max_time is not None:
             alm["max_time"] = float(s.max_time)
         return {**_QUIET, "alpaqa": {"alm": alm, "panoc": {"max_iter": 2000}, "lbfgs": {"memory": 50}}}
+
+    def extra_options(self) -> dict:
+        # the compiled PANOC back-end's option groups (alm, panoc, lbfgs) mean the same here: the
+        # plugin takes them under "alpaqa" (so the fallback honours the same iteration caps)
+        extra = dict(self.settings.options)
+        groups = {k: extra.pop(k) for k in ("alm", "panoc", "lbfgs") if k in extra}
+        return merge_options(extra, {"alpaqa": groups}) if groups else extra
 
 
 class Ipopt(_Nlpsol):
@@ -237,6 +251,12 @@ class Panoc(SolverBackend):
         if s.scaling:
             S.set_scaling(self._gauss_newton_scaling(nlp0, P_N, *scaling_point(nlp0)))
         return nlp0, S
+
+    def rescale(self, solver, nlp: Nlp, P_N: np.ndarray, scaling_point) -> None:
+        # the same reference gives the same scaling whichever references came before (a resumed
+        # mission flies what a straight one does)
+        if self.settings.scaling:
+            solver.set_scaling(self._gauss_newton_scaling(nlp, P_N, *scaling_point(nlp)))
 
     def _gauss_newton_scaling(self, nlp, P_N, w0, par) -> np.ndarray:
         """1 / sqrt(diag) of the Gauss-Newton Hessian of the cost (terminal weight P_N) at the
