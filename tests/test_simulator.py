@@ -141,3 +141,20 @@ def test_reference_helpers(astrobee):
     assert np.allclose(grid.xs[:, 0], [0, 0.25, 0.5, 0.75, 1, 1, 1])
     assert np.allclose(grid.us[:5, 0], [2, 2, 2, 2, 3]) and np.allclose(grid.us[5:], 0)
     assert grid.index(10.0) == 4 and grid.index(-1.0) == 0
+
+
+def test_actuators_hold_u0_until_the_first_input_lands():
+    """Under a one-step delay the first step flies ``u0`` (default: the reference's first input)."""
+    from ompl_lqr.control.realtime import ComputationDelay
+
+    sys = double_integrator(2)
+    base = _reference(sys)
+    ref = Trajectory(base.t, base.x, np.full_like(base.u, 0.3))     # a reference that starts pushing
+    delay = ComputationDelay("fixed", 0.1)
+    held = simulate(sys, ConstantInput([0.2, -0.1]), ref, np.zeros(4), delay=delay, u0=np.zeros(2))
+    assert np.allclose(held.x[1], 0.0) and np.allclose(held.u[0], 0.0)
+    default = simulate(sys, ConstantInput([0.2, -0.1]), ref, np.zeros(4), delay=delay)
+    assert np.allclose(default.u[0], ref.u[0]) and not np.allclose(default.x[1], 0.0)
+    np.testing.assert_allclose(held.u[1], [0.2, -0.1])
+    with pytest.raises(InputError, match="u0"):
+        simulate(sys, ConstantInput([0.2, -0.1]), ref, np.zeros(4), delay=delay, u0=np.zeros(3))
