@@ -242,3 +242,25 @@ def test_time_free_plans_collide_on_the_moving_scenes_and_time_aware_ones_do_not
     flown = out.retiming.trajectory
     assert out.summary()["flown_status"] == "reached" and out.summary()["holds_at_goal"]
     assert polyline_clearance(flown.x[:, :3], pr.checker.keepouts, flown.t, resolution=0.01).minimum > 0
+
+
+def test_a_planners_followed_trajectory_competes_with_the_retimed_path_on_a_static_scene():
+    """The rule is the same for every planner: the shortcut + re-timed flight is flown and, for a
+    planner that gave its timed trajectory, that trajectory followed is flown too, even when the
+    first is free; the cheaper free flight is kept (its cost = the min of the two flown alone)."""
+    pr = world([0.5, 0.6, 0.0])                                      # the ball well off the line
+    h = 0.1
+    for speed in (0.05, 0.25):                                       # a slow and a brisk plan
+        n = int(round(1.0 / (speed * h)))
+        X = np.zeros((n + 1, 6))
+        X[:, 0], X[:-1, 3] = np.linspace(0.0, 1.0, n + 1), speed
+        plan = Trajectory(h * np.arange(n + 1), X, np.zeros((n + 1, 3)), {"kind": "planned"})
+        out = postprocess(pr, X, rng=np.random.default_rng(0), trajectory=plan).summary()
+        alone = postprocess(pr, X, rng=np.random.default_rng(0)).summary()
+        followed = postprocess(pr, X, rng=np.random.default_rng(0), trajectory=plan,
+                               options=PostprocessOptions(reference="trajectory")).summary()
+        assert alone["route"] == "shortcut" and alone["flown_status"] == "reached"
+        assert "trajectory" not in alone["routes_tried"]                  # a path-only planner: step 1
+        assert out["routes_tried"] == ["shortcut", "trajectory"] and out["flown_status"] == "reached"
+        assert out["lqr_cost"] == pytest.approx(min(alone["lqr_cost"], followed["lqr_cost"]), rel=1e-12)
+        assert out["route"] == ("shortcut" if alone["lqr_cost"] <= followed["lqr_cost"] else "trajectory")
