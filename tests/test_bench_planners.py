@@ -195,3 +195,24 @@ def test_plans_are_flown_from_the_true_moving_start():
     # a path that does not begin at the true start gets it prepended
     moved = true_start_path(pr, result.states[1:])
     np.testing.assert_array_equal(moved[0], pr.start)
+
+
+def test_a_flight_hit_while_holding_at_the_goal_is_a_flown_collision():
+    """drifting_part: the released part drifts onto the goal after a time-free plan has arrived; the
+    flight reaches the goal clear of it but cannot hold there: a collision, not a flown success
+    (the same criterion as the post-processing rule's ``flown_status``)."""
+    from ompl_lqr.bench.flown import postprocess_records
+    from ompl_lqr.bench.scenes import load_scene, planning_problem
+    from ompl_lqr.planning.postprocess import holds_at_goal
+
+    scene = load_scene("drifting_part")
+    pr = planning_problem(scene)
+    result = pr.solve("rrtconnect", time=1.0)
+    assert result.exact
+    rec = RunRecord("e", "rrtconnect", 0, True, True, result.states, 1.0, None)
+    postprocess_records(pr, scene.keepouts, [rec], seed=1, smoother="shortcut")
+    held = holds_at_goal(rec.flown, scene.keepouts)
+    assert rec.post["flown_success"] == (rec.post["retimed_reached"] and held and rec.post["flown_min_clearance"] >= 0)
+    assert rec.post["flown_collision"] == (rec.post["flown_min_clearance"] < 0 or not held)
+    assert not held and rec.post["flown_collision"] and not rec.post["flown_success"]
+    assert rec.post["flown_status"] == "collision" and rec.post["lqr_cost"] == float("inf")

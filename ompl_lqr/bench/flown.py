@@ -41,7 +41,7 @@ def postprocess_records(problem, keepouts, records, seed: int, smoother: str, re
     """Post-process every exact run of ``records`` on ``problem`` (the planner's view of the scene:
     its checker guides the shortcuts) and fly-check it against ``keepouts`` (the true ones); fills
     ``record.post`` and ``record.flown`` (the re-timed closed loop, full robot state)."""
-    from ..planning.postprocess import PostprocessOptions, postprocess
+    from ..planning.postprocess import PostprocessOptions, holds_at_goal, postprocess
 
     options = PostprocessOptions(smoother=smoother, reference=reference)
     for r in records:
@@ -57,8 +57,11 @@ def postprocess_records(problem, keepouts, records, seed: int, smoother: str, re
         post = {k: v for k, v in out.summary().items() if k != "smoothing"}
         post["smoothing_length_gain"] = out.smoothing.length_gain
         clearance = flown_clearance(out.retiming.trajectory, keepouts)
-        post.update(flown_min_clearance=clearance, flown_collision=bool(clearance < 0.0),
-                    flown_success=bool(out.retiming.reached and clearance >= 0.0))
+        # a flight that reaches the goal but is then hit while holding there by a true (moving)
+        # keep-out is a collision, not a success (the post-processing rule's own criterion)
+        held = holds_at_goal(out.retiming.trajectory, keepouts)
+        post.update(flown_min_clearance=clearance, flown_collision=bool(clearance < 0.0 or not held),
+                    flown_success=bool(out.retiming.reached and clearance >= 0.0 and held))
         r.post, r.flown = post, out.retiming.trajectory
 
 
