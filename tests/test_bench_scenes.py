@@ -72,3 +72,14 @@ def test_flown_clearance_uses_the_trajectory_times():
     assert flown_clearance(hovering, keep) == pytest.approx(brute, abs=1e-9) and brute < 0
     early = Trajectory(t[:50], x[:50], np.zeros((50, 6)))     # gone (t < 5 s) before the part arrives
     assert flown_clearance(early, keep) > 0
+
+
+def test_a_view_that_covers_the_goal_is_skipped_with_the_reason(caplog):
+    """drifting_part: the part's sweep covers the goal it drifts over, so the swept view is no
+    planning problem; the bench keeps the other views instead of stopping."""
+    scene = load_scene("drifting_part")
+    with pytest.raises(InputError, match="goal"):
+        planning_problem(scene, "swept")
+    with caplog.at_level("WARNING"):
+        assert views_of(scene, ("motion", "frozen", "swept")) == ["motion", "frozen"]
+    assert "view swept skipped" in caplog.text and "goal" in caplog.text

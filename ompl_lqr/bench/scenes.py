@@ -19,6 +19,7 @@ times (:func:`flown_clearance`).
 """
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -31,6 +32,8 @@ from ..scene.keepouts import KeepOuts
 BENCH_SCENES = ("printer_to_site", "moving_start", "crossing", "drifting_part", "narrow_passage")
 VIEWS = ("motion", "frozen", "swept")
 DEFAULT_VIEWS = ("motion", "swept")
+
+log = logging.getLogger(__name__)
 
 
 def load_scene(spec):
@@ -105,8 +108,33 @@ def planning_problem(scene, view: str = "motion", **kwargs):
 
 
 def views_of(scene, views) -> list[str]:
-    """The views that differ for ``scene``: only ``motion`` when nothing moves."""
-    return list(views) if is_moving(scene.keepouts) else ["motion"]
+    """The views that differ for ``scene`` (only ``motion`` when nothing moves) and can be posed:
+    a view whose static keep-outs cover the start or the goal (the drifting part's sweep covers
+    the goal it drifts over) is skipped with a warning naming the reason: no time-unaware planner
+    can solve it, and the bench goes on with the other views."""
+    if not is_moving(scene.keepouts):
+        return ["motion"]
+    kept = []
+    for view in views:
+        reason = unposable(scene, view)
+        if reason:
+            log.warning("%s: view %s skipped: %s", getattr(scene, "name", "scene"), view, reason)
+        else:
+            kept.append(view)
+    return kept
+
+
+def unposable(scene, view: str) -> str:
+    """Why ``scene`` seen as ``view`` is no planning problem ('' when it is one)."""
+    if view == "motion":
+        return ""
+    try:
+        planning_problem(scene, view)
+    except InputError as exc:
+        if exc.field in ("start", "goal"):
+            return f"its {exc.field} lies inside the view's static keep-outs ({exc.reason})"
+        raise
+    return ""
 
 
 def flown_clearance(trajectory, keepouts) -> float:
