@@ -9,7 +9,7 @@ steered trajectory, at a resolution finer than the smallest keep-out) and :meth:
 
 The tree (:mod:`.tree`) lives in preallocated numpy arrays grown by doubling; nearest/near are one
 vectorised expression over all nodes, and all candidate parents (and all rewiring candidates) are
-steered in one vectorised rollout. The parameters are the ``planner`` rows of
+steered in one vectorised rollout (:mod:`.rewiring`). The parameters are the ``planner`` rows of
 :data:`~.parameters.PARAMETERS` (validated attributes); the solution, its nonlinear flight and the
 OMPL views of the tree are built by :mod:`.solution`. Every node carries its arrival time (the
 checker's start time at the root, k dt per edge of k steps); among moving keep-outs every edge,
@@ -30,7 +30,7 @@ from ompl import base as ob
 
 from ..errors import OmplLqrError
 from ..trajectory import Trajectory
-from . import fixed_time_steer, guide, parameters, solution, steering
+from . import guide, parameters, rewiring, solution, steering
 from .goal import GoalTarget
 from .sampling import Turn
 from .space import LQRSpace
@@ -199,34 +199,8 @@ class LQRRRTstar(ob.Planner):
         return idx
 
     def choose_parent(self, x_new, local, near: np.ndarray, fallback):
-        """Lowest cost-to-come through an LQR steering that reaches x_new (inside the input limits)
-        and is collision-free; all candidates steered in one batch. ``fallback`` = (i_near, states,
-        controls, cost): the extension edge itself (always valid). Returns (parent, edge_cost,
-        states, controls)."""
-        i_near, fb_states, fb_controls, fb_cost = fallback
-        best = (i_near, fb_cost, fb_states, fb_controls)
-        if self.ancestors:    # Quick-RRT*: a direct edge from an ancestor can beat the chain through it
-            near = np.union1d(near, self.nodes.ancestors(np.append(near, i_near), self.ancestors))
-        cand = near[near != i_near]
-        if cand.size:
-            est = self.nodes.cost[cand] + self.space.cost_to_go(self.nodes.X[cand], x_new, local, self._about)
-            cand = cand[np.argsort(est)[: self.max_candidates]]
-            cand = cand[self.nodes.cost[cand] < self.nodes.cost[i_near] + best[1]]
-        if cand.size == 0:
-            return best
-        m = cand.size
-        out = self.space.steer_many(self.nodes.X[cand], np.repeat(x_new[None], m, 0), local, self.space.connect_budget,
-                                    self._about)
-        ok = out.feasible()
-        total = np.where(ok, self.nodes.cost[cand] + out.cost, np.inf)
-        order = np.argsort(total)
-        for j in order[:3]:  # collision-check the cheapest few only (most are never needed)
-            if not np.isfinite(total[j]) or total[j] >= self.nodes.cost[i_near] + best[1]:
-                break
-            xs, us = out.trajectory(int(j))
-            if self.collision_free(xs[None], self.nodes.time(cand[j]))[0]:
-                return int(cand[j]), float(out.cost[j]), xs.copy(), us.copy()
-        return best
+        """(parent, edge_cost, states, controls) of the new node (:func:`.rewiring.choose_parent`)."""
+        return rewiring.choose_parent(self, x_new, local, near, fallback)
 
     def collision_free(self, states, t0=None, steps=None) -> np.ndarray:
         """(m,) collision check of steered trajectories (m, N+1, d) at the checker's resolution;
@@ -237,50 +211,8 @@ class LQRRRTstar(ob.Planner):
         return self._timed.trajectories_free(states, t0, steps)
 
     def rewire(self, i_new: int, near: np.ndarray) -> int:
-        """Reconnect near nodes through the new node when its LQR steering to them is cheaper."""
-        cand = near[(near != self.nodes.parent[i_new]) & (near != i_new)]
-        # never an ancestor of the new node (a cycle): with near-zero edge costs (fixed_time edges
-        # resting at the goal cost ~0 about it) rounding can make one look cheaper
-        cand = cand[~np.isin(cand, self.nodes.ancestors([i_new], self.nodes.n))]
-        if cand.size == 0:
-            return 0
-        x_new, c_new = self.nodes.X[i_new], self.nodes.cost[i_new]
-        if self.space.steer_model == "fixed_time":
-            est = c_new + fixed_time_steer.min_cost(self.space, x_new, self.nodes.X[cand], self.nodes.entry[cand], self._about)
-        else:
-            est = c_new + LQRSpace.cost_to_go_each(x_new, self.nodes.X[cand], self.nodes.S[cand])
-        gain = self.nodes.cost[cand] - est
-        cand = cand[gain > 0]
-        if cand.size == 0:
-            return 0
-        cand = cand[np.argsort(-gain[gain > 0])[: self.max_candidates]]
-        m = cand.size
-        sp = self.space
-        if sp.steer_model != "nonlinear":   # each node's LQR entry is stored in the tree
-            out = sp.steer_entries(np.repeat(x_new[None], m, 0), self.nodes.X[cand], self.nodes.entry[cand],
-                                   sp.connect_budget, self._about)
-        else:
-            locs = [sp.local(x) for x in self.nodes.X[cand]]
-            out = sp.steer_many(np.repeat(x_new[None], m, 0), self.nodes.X[cand], locs, sp.connect_budget)
-        new_cost = c_new + out.cost
-        better = out.feasible() & (new_cost < self.nodes.cost[cand])
-        if not better.any():
-            return 0
-        rows = np.flatnonzero(better)
-        free = self.collision_free(out.trajectories(rows), self.nodes.time(i_new), np.asarray(out.steps)[rows])
-        rows = rows[free]   # only these rows are materialised
-        count = 0
-        for k in rows:
-            j = int(cand[k])
-            if new_cost[k] >= self.nodes.cost[j]:
-                continue
-            if self._timed is not None and not self._timed.rewire_free(self.nodes, j, self.nodes.step[i_new] + out.steps[k]):
-                continue   # the subtree would arrive when a moving keep-out is there: refused
-            xs, us = out.trajectory(k)
-            self.nodes.reparent(j, i_new, (xs.copy(), us.copy()), new_cost[k])
-            count += 1
-        self.rewires += count
-        return count
+        """Near nodes re-parented through node ``i_new`` (:func:`.rewiring.rewire`); their number."""
+        return rewiring.rewire(self, i_new, near)
 
     # ------------------------------------------------------------------ one iteration
     def iterate(self) -> bool:
