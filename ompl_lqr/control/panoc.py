@@ -29,7 +29,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
+from filelock import FileLock
+
+from ..errors import InputError, SolverError
 from .ocp import Nlp
 
 log = logging.getLogger(__name__)
@@ -158,13 +160,27 @@ def compile_problem(nlp: Nlp, *, cache_dir=None, name: str = "nmpc_panoc"):
             .with_param(ca.vertcat(p, weights, D), np.zeros(nlp.spec.n_param + weights.numel() + w.numel()))
             .with_name(name))
     folder = alpaqa_cache_dir(cache_dir)
+    folder.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    with _env("ALPAQA_CACHE_DIR", str(folder)), _quiet_stdout():
+    # alpaqa's cache index is not safe for concurrent writers (Ray sweep workers, parallel test
+    # runs): two compiles at once left an entry pointing at another problem's library
+    with FileLock(str(folder / ".compile.lock")), _env("ALPAQA_CACHE_DIR", str(folder)), _quiet_stdout():
         log.info("alpaqa: compiling or loading %s in %s (a first compile: ~40-80 s for the Astrobee + arm, once per "
                  "horizon / keep-out slot count; seconds for small models)", name, folder)
         problem = desc.compile(sym=ca.MX.sym)
+    _check_loaded(problem, w.numel(), int(nlp.nlp["g"].numel()), folder, name)
     log.info("alpaqa: %s ready in %.2f s", name, time.perf_counter() - start)
     return problem
+
+
+def _check_loaded(problem, n: int, m: int, folder: Path, name: str) -> None:
+    """A cached problem of another size (a corrupted cache entry) is an error naming the folder,
+    not a shape error at the first solve."""
+    got = (int(problem.num_variables), int(problem.num_constraints))
+    if got != (n, m):
+        raise SolverError(f"alpaqa's compile cache {folder} returned {name} with {got[0]} variables and {got[1]} "
+                          f"constraints, expected {n} and {m} (a corrupted cache entry): delete that folder "
+                          "(or set OMPL_LQR_CACHE to a fresh one) and run again")
 
 
 def alpaqa_cache_dir(cache_dir=None) -> Path:
