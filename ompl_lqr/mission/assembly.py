@@ -46,6 +46,8 @@ from ..scene import KeepOuts, Scene
 from . import legs as adapters
 from . import resume as restoring
 from . import runstate
+from .events import apply_event, motion_doc, settled, shifted
+from .replanning import LegFlight
 from .acceptance import RobotBodies, flown_clearance
 from .margins import distinct_offsets, held_part_obstacles
 from .results import LegResult, MissionResult
@@ -79,7 +81,8 @@ class AssemblyMission:
         self.seed = int(seed)
         self.plan = planner
         # one controller per payload, keep-outs swapped per leg (slots for every part + the printer)
-        pool = adapters.ControllerPool(max_keepouts=len(scenario.targets()) + 1)
+        appearing = sum(ev.kind == "appear" for ev in scenario.events)
+        pool = adapters.ControllerPool(max_keepouts=len(scenario.targets()) + 1 + appearing)
         self.track = tracker if tracker is not None else partial(adapters.track_leg, controllers=pool)
         self.progress = progress
         self.bodies = RobotBodies.from_robot(self.robot)   # the arm's collision shapes, for the clearance check
@@ -87,6 +90,7 @@ class AssemblyMission:
         mismatch = self.faults.mismatch
         self.robot.set_payload(0.0)
         self.plant = perturbed_robot(self.robot, mismatch.mass, mismatch.inertia) if mismatch.active else self.robot
+        self.applied_events: set[int] = set()   # indices of the scenario events already in the keep-outs
 
     # ------------------------------------------------------------------ the loop
     def run(self, *, resume: bool = False, report: bool = False) -> MissionResult:
@@ -100,6 +104,7 @@ class AssemblyMission:
         timeline = Timeline(parts=[PartEvents(t.index, t.layer, t.target, t.pickup) for t in tasks])
         result = MissionResult(sc, tasks, [], timeline, self.out_dir, seed=self.seed)
         self.set_payload(0.0)
+        self.applied_events = set()
         if previous is not None:           # a resume that cannot work is an InputError, before anything is written
             try:
                 x, keep = restoring.restore(self, result, previous)
@@ -177,6 +182,9 @@ class AssemblyMission:
         sc, robot = self.scenario, self.robot
         grasp, retract = (np.asarray(j, dtype=float) for j in (sc.arm.grasp, sc.arm.retract))
         start = time.perf_counter()
+        t0 = result.timeline.end_time
+        keep = self._events_before(keep, t0)
+        local = shifted(keep, -t0)              # the leg flies on its own clock (0 at its start)
         leg.keepouts = list(keep.names)
         try:
             if leg.kind == "release":
@@ -186,7 +194,7 @@ class AssemblyMission:
             if leg.kind in PLANNED_KINDS:
                 goal = task.pick_state if leg.kind == "to_printer" else task.place_state
                 joints = retract if leg.kind == "to_printer" else grasp
-                scene = self._leg_scene(leg, x, goal, keep, held=self._held_obstacles(leg, x, goal, keep))
+                scene = self._leg_scene(leg, x, goal, local, held=self._held_obstacles(leg, x, goal, local))
                 planned = self.plan(robot, scene, sc.planner, seed=self.seed * 1000 + leg.index)
                 trajectories.update(planned=planned.planned, smoothed=planned.smoothed, retimed=planned.retimed)
                 leg.planning = dict(planned.stats)
@@ -203,14 +211,27 @@ class AssemblyMission:
                     begin, goal = task.place_state, task.retreat_state
                 reference = adapters.manipulation_reference(robot, begin, goal, sc.arm.move_time, sc.controller.dt)
                 trajectories["retimed"] = reference
-            tracked = self.track(robot, reference, x, keep, sc.controller, joint_targets=joints, plant=self.plant,
-                                 faults=self.faults.at(result.timeline.end_time, leg.index))
+            faults = self.faults.at(t0, leg.index)
+            if len(self.applied_events) < len(sc.events):     # events may come during this leg (replanning.py)
+                flight = LegFlight(self, leg, t0=t0, goal=goal, joints=joints, faults=faults,
+                                   planned=leg.kind in PLANNED_KINDS,
+                                   held=lambda s, k: self._held_obstacles(leg, s, goal, k)).fly(reference, x, keep)
+                tracked, pieces, keep, leg.replans = flight.tracked, flight.pieces, flight.keep, flight.replans
+                if flight.reference is not None:
+                    trajectories.update(retimed_initial=reference, retimed=flight.reference)
+                    trajectories.update({f"replanned_{k}": r for k, r in enumerate(flight.new_references)})
+            else:
+                tracked = self.track(robot, reference, x, local, sc.controller, joint_targets=joints,
+                                     plant=self.plant, faults=faults)
+                pieces = [(tracked.flown, local)]
             flown = tracked.flown
             flown.meta.update(leg=leg.name, part=task.index, payload_kg=leg.payload_kg)
             trajectories["flown"] = flown
             leg.tracking = dict(tracked.stats)
-            report = flown_clearance(flown, keep, sc.checks.clearance_step, robot.layout.position, robot=robot,
-                                     bodies=self.bodies, carried=sc.part.semi_axes if leg.kind == "to_place" else None)
+            carried = sc.part.semi_axes if leg.kind == "to_place" else None
+            report = min((flown_clearance(piece, k, sc.checks.clearance_step, robot.layout.position, robot=robot,
+                                          bodies=self.bodies, carried=carried) for piece, k in pieces),
+                         key=lambda r: r.minimum)      # each piece against the keep-outs of its time
             leg.clearance = report.as_dict()
             problems = [] if report.ok else [
                 f"flown path: the {report.closest_body} touches keep-out {report.closest!r} "
@@ -262,6 +283,15 @@ class AssemblyMission:
             keep = keep.with_part(events.placed_at, sc.part.matrix(), name=f"part_{task.index}")
         return keep, problems
 
+    def _events_before(self, keep: KeepOuts, t: float) -> KeepOuts:
+        """The keep-outs (mission clock) with every event not yet applied up to ``t`` applied, and
+        the drifts ended by then made static."""
+        for i, ev in enumerate(self.scenario.events):
+            if i not in self.applied_events and ev.at <= t:
+                keep = apply_event(keep, ev, i)
+                self.applied_events.add(i)
+        return settled(keep, t)
+
     def _held_obstacles(self, leg: LegResult, x: np.ndarray, goal: np.ndarray, keep: KeepOuts) -> list[dict]:
         """Configuration-space keep-outs for the part carried on a ``to_place`` leg (margins.py), at the
         part's offsets from the base at the leg's start and goal."""
@@ -274,9 +304,10 @@ class AssemblyMission:
                                    plan_radius=sc.robot_radius + sc.planning_margin)
 
     def _leg_scene(self, leg: LegResult, x: np.ndarray, goal: np.ndarray, keep: KeepOuts,
-                   held: list[dict] = ()) -> Scene:
-        """The leg as a planning scene (written to ``legs/<leg>/scene.yaml`` to re-plan it alone): the
-        active keep-outs, the carried part's ``held`` ones, the ball grown by ``planning_margin``."""
+                   held: list[dict] = (), file: str | None = "scene.yaml") -> Scene:
+        """The leg as a planning scene (written to ``legs/<leg>/<file>`` to re-plan it alone; None:
+        not written): the active keep-outs (on the leg's clock), the carried part's ``held`` ones, the
+        ball grown by ``planning_margin``."""
         sc, lay = self.scenario, self.robot.layout
         doc = {
             "name": f"{sc.name}_{leg.name}",
@@ -286,8 +317,8 @@ class AssemblyMission:
             "start": _pose(x, lay),
             "goal": _pose(goal, lay),
             "obstacles": {
-                "ellipsoids": [{"name": name, "center": c.tolist(), "P": P.tolist()}
-                               for name, c, P in zip(keep.physical.names, keep.physical.centers, keep.physical.P)]
+                "ellipsoids": [_ellipsoid_doc(name, c, P, m) for name, c, P, m in
+                               zip(keep.physical.names, keep.physical.centers, keep.physical.P, keep.physical.motions)]
                               + list(held),
                 "meshes": [{"name": "printer", "box": [sc.printer.size] * 3, "center": list(sc.printer.center),
                             "rpy": list(sc.printer.rpy)}],
@@ -298,7 +329,8 @@ class AssemblyMission:
             "planner": sc.planner.model_dump(mode="json"),
             "controller": sc.controller.model_dump(mode="json"),
         }
-        write_text(self.out_dir / "legs" / leg.name / "scene.yaml", yaml.safe_dump(doc, sort_keys=False))
+        if file is not None:
+            write_text(self.out_dir / "legs" / leg.name / file, yaml.safe_dump(doc, sort_keys=False))
         return Scene.from_dict(doc, source=f"leg {leg.name}")
 
     # ------------------------------------------------------------------ files
@@ -328,6 +360,11 @@ class AssemblyMission:
         write_json(self.out_dir / "summary.json", result.as_dict())
         write_json(self.out_dir / "index.json", trajectory_index(result))
         write_summary(result, self.out_dir)
+
+
+def _ellipsoid_doc(name: str, center, P, motion) -> dict:
+    doc = {"name": name, "center": center.tolist(), "P": P.tolist()}
+    return {**doc, "motion": motion_doc(motion)} if motion is not None else doc
 
 
 def _pose(x: np.ndarray, lay) -> dict:

@@ -37,17 +37,20 @@ class TrackedLeg:
 
 
 # ---------------------------------------------------------------------------- planning
-def plan_leg(robot, scene, settings, *, seed: int) -> PlannedLeg:
+def plan_leg(robot, scene, settings, *, seed: int, start_time: float = 0.0) -> PlannedLeg:
     """Plan, smooth and re-time the base motion of one leg in ``scene`` (a :class:`~ompl_lqr.scene.Scene`
     whose start/goal are the leg's; the arm is held at the start's joints). ``settings``: the
     scenario's PlannerSettings; ``seed``: the smoother's random stream (the post-processing is
-    reproducible). Every trajectory has the robot's full state (:func:`~ompl_lqr.trajectory.untimed_path`)."""
+    reproducible); ``start_time``: the leg clock when the robot is at the scene's start (a replan in
+    flight: the re-timed trajectory starts then). Every trajectory has the robot's full state
+    (:func:`~ompl_lqr.trajectory.untimed_path`)."""
     from ..planning.postprocess import postprocess
     from ..planning.problem import PlanningProblem
 
     lay = robot.layout
     options = dict(settings.options)
-    problem = PlanningProblem.from_scene(scene, robot, planned="base", **options.pop("problem", {}))
+    problem = PlanningProblem.from_scene(scene, robot, planned="base", start_time=start_time,
+                                       **options.pop("problem", {}))
     params = options.pop("params", {})
     budget, iterations, spent, counted, stops = settings.time_per_leg, settings.iterations_per_leg, 0.0, 0, []
     for attempt in range(settings.retries + 1):
@@ -113,14 +116,18 @@ def manipulation_reference(robot, start, goal, duration: float, dt: float) -> Tr
 
 
 def track_leg(robot, reference: Trajectory, x0, keepouts, settings, *, joint_targets=None,
-              controllers: "ControllerPool | None" = None, plant=None, faults=None) -> TrackedLeg:
+              controllers: "ControllerPool | None" = None, plant=None, faults=None, until: float | None = None,
+              u0=None) -> TrackedLeg:
     """Fly ``reference`` from ``x0`` with the controller named in ``settings`` (ControllerSettings);
     the MPCs get the active keep-outs as ellipsoids (the cube by its enclosing ellipsoid).
     ``controllers``: reuse controllers across legs (:class:`ControllerPool`); default: build one.
     ``settings.realtime``: the computation delay (the controller is delay-compensated to match),
     the deadline and the time budgets (:mod:`ompl_lqr.control.realtime`). ``plant``: the simulated
     robot (default ``robot``, the controller's model; another one for a model mismatch);
-    ``faults``: a :class:`~ompl_lqr.control.faults.FaultPlan` for this flight."""
+    ``faults``: a :class:`~ompl_lqr.control.faults.FaultPlan` for this flight. ``until``: fly only
+    up to this time of the reference's clock (a piece of a leg split at an event, :mod:`.replanning`;
+    default: the reference's end + ``settings.settle_time``); ``u0``: the input acting at the start
+    (default zero: legs start from a hover; a piece in flight passes the last input flown)."""
     from ..control.realtime import compensated
     from ..control.reference import full_state_reference
     from ..control.simulator import simulate
@@ -132,9 +139,14 @@ def track_leg(robot, reference: Trajectory, x0, keepouts, settings, *, joint_tar
     delay, deadline = realtime_model(settings)
     flying = compensated(faults.wrap(controller) if faults is not None else controller, robot, delay, settings.dt)
     log = simulate(robot if plant is None else plant, flying, reference, x0,
-                   duration=reference.duration + settings.settle_time,
+                   duration=(reference.duration + settings.settle_time) if until is None else until - reference.t[0],
                    keepouts=keepouts.ellipsoids if len(keepouts.ellipsoids) else None, delay=delay,
-                   deadline=deadline, faults=faults, u0=np.zeros(robot.nu))   # legs start from a hover
+                   deadline=deadline, faults=faults, u0=np.zeros(robot.nu) if u0 is None else u0)
+    return TrackedLeg(log.to_trajectory(), tracking_stats(log, settings, build, reused), log)
+
+
+def tracking_stats(log, settings, build: float, reused: bool) -> dict:
+    """A leg's tracking statistics from its simulation log (the whole leg's, pieces joined)."""
     summary = log.summary()
     stats = {"controller": settings.name, "build_time_s": build, "reused": reused, "steps": summary["steps"],
              "solve_time_ms": summary["solve_time_ms"], "status_counts": summary["status_counts"],
@@ -142,7 +154,7 @@ def track_leg(robot, reference: Trajectory, x0, keepouts, settings, *, joint_tar
              "flag_counts": summary["flag_counts"]}
     if "faults" in summary:
         stats["faults"] = summary["faults"]
-    return TrackedLeg(log.to_trajectory(), stats, log)
+    return stats
 
 
 def realtime_model(settings):

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .events import motion_doc
+
 from ..scene import EllipsoidSet
 
 MIN_SEMI_AXIS = 1e-3   # [m] a configuration-space obstacle smaller than the planning ball is this small
@@ -44,8 +46,10 @@ def held_part_obstacles(placed: EllipsoidSet, offsets, *, safety_factor: float, 
             w, V = np.linalg.eigh(wanted.P[i])          # P = V diag(1/a^2) V'
             a = np.maximum(1.0 / np.sqrt(w) - plan_radius, MIN_SEMI_AXIS) / safety_factor
             P = V @ np.diag(1.0 / a**2) @ V.T
-            out.append({"name": f"{name}_held{k}", "center": (placed.centers[i] - d).tolist(),
-                        "P": (0.5 * (P + P.T)).tolist()})
+            entry = {"name": f"{name}_held{k}", "center": (placed.centers[i] - d).tolist(), "P": (0.5 * (P + P.T)).tolist()}
+            if placed.motions[i] is not None:      # a drifting part: its held copy drifts with it
+                entry["motion"] = motion_doc(placed.motions[i])
+            out.append(entry)
     return out
 
 

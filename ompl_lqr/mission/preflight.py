@@ -12,6 +12,7 @@ import math
 import numbers
 
 from ..errors import InputError, SceneError
+from .events import check_events
 
 PLANNER_OPTIONS = ("problem", "params")
 PROBLEM_OPTIONS = ("goal_tolerance", "goal_metric")   # PlanningProblem.from_scene's, besides the space settings
@@ -23,6 +24,7 @@ def check_scenario(scenario, source: str) -> None:
     try:
         check_planner(scenario.planner)
         check_controller(scenario.controller.name)
+        check_events(scenario.events, len(scenario.targets()))
     except InputError as exc:
         raise SceneError(exc.field, exc.value, f"{exc.reason} (in {source})") from None
 

@@ -31,6 +31,7 @@ class LegResult:
     keepouts: list = field(default_factory=list)   # names active during the leg
     placement_error_m: float | None = None         # |end-effector - target| at release (to_place)
     grasp_error_m: float | None = None             # |end-effector - pickup| when grasping (grasp)
+    replans: list = field(default_factory=list)    # one record per scenario event during the leg (replanning.py)
     files: dict = field(default_factory=dict)
 
     @property

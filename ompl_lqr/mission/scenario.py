@@ -49,6 +49,7 @@ from ..scene.schema import Factor, FileHeader, Finite, NonNegative, Positive, Po
 from ..yamlfile import read_mapping, validation_error
 from .preflight import check_scenario
 from .fault_specs import FaultsSpec
+from .events import EventSpec, ReplanningSettings
 
 DEFAULT_SCENARIO = "pyramid_assembly"
 COMFORT = 0.1          # base clearances above this [m] rank equal when choosing an approach yaw
@@ -188,6 +189,8 @@ class Scenario(FileHeader):
     controller: ControllerSettings = ControllerSettings()
     checks: ChecksSpec = ChecksSpec()
     faults: FaultsSpec | None = None      # injected faults (none by default)
+    events: list[EventSpec] = []          # keep-outs appearing / drifting in flight (events.py)
+    replanning: ReplanningSettings = ReplanningSettings()
 
     # ------------------------------------------------------------------ loading
     @classmethod
