@@ -4,8 +4,8 @@
 # part 1: each time the rest of the reference is blocked, the robot replans from the state predicted
 # at the end of the replanning budget while the MPC keeps flying, and the new reference is spliced in
 # (docs/mission.md "Events and in-flight replanning"; ompl_lqr/mission/events.py, replanning.py).
-# The event times fit the first two parts' legs (seed 1); later parts are flown with the debris where
-# it stopped.
+# The events are tied to legs 2 and 6 (the first two parts); later parts are flown with the debris
+# where it stopped.
 name: pyramid_replan
 description: the paper mission with a keep-out that appears and one that drifts in flight (in-flight replanning; run with --parts 2)
 robot: astrobee_arm
@@ -71,13 +71,11 @@ checks:
   placement_tolerance: 0.05   # |end-effector at release - part target| [m]
   clearance_step: 0.01        # clearance samples at most this far apart along a flown path [m]
 
-events:                    # mission clock [s]
-  - at: 12.6               # 0.5 s into leg 2 (to_place part 0): debris on the route ahead
-    kind: appear
-    keepout: {name: debris, center: [0.52, 0.065, 0.016], semi_axes: [0.05, 0.05, 0.05]}
-  - at: 45.5               # early in leg 6 (to_place part 1): the debris drifts toward the robot
-    kind: drift
-    keepout: {name: debris, velocity: [-0.025, -0.016, 0.005], duration: 5.0}
+events:                    # at: seconds into leg `leg` (without `leg`: on the mission clock)
+  - {at: 0.5, leg: 2, kind: appear,     # 0.5 s into leg 2 (to_place part 0): debris on the route ahead
+     keepout: {name: debris, center: [0.52, 0.065, 0.016], semi_axes: [0.05, 0.05, 0.05]}}
+  - {at: 0.5, leg: 6, kind: drift,      # 0.5 s into leg 6 (to_place part 1): the debris drifts toward the robot
+     keepout: {name: debris, velocity: [-0.025, -0.016, 0.005], duration: 5.0}}
 
 replanning:
   budget: 1.0              # mission seconds given to the planner; the robot flies the old reference meanwhile

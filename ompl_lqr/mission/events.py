@@ -7,6 +7,9 @@
 
 * ``appear``: a new ellipsoidal keep-out (``center``, ``semi_axes``, optional ``rpy``: a part's
   shape, grown by the same safety factor and ball) exists from mission time ``at`` on.
+* ``leg`` (optional): ``at`` counts from the start of that leg (0-based, 4 per part: to_printer,
+  grasp, to_place, release) instead of the mission's start, so an event stays in its phase when
+  the legs before it take longer.
 * ``drift``: the named keep-out (an earlier ``appear``'s, or a placed part ``part_<i>``) starts to
   move at ``at`` with ``velocity`` [m/s] for ``duration`` [s], then stands still where it got to.
 
@@ -43,7 +46,8 @@ class KeepoutChange(Spec):
 
 
 class EventSpec(Spec):
-    at: NonNegative                     # mission time [s]
+    at: NonNegative                     # mission time [s], or seconds into leg ``leg`` when given
+    leg: Annotated[int, Field(ge=0)] | None = None
     kind: Literal["appear", "drift"]
     keepout: KeepoutChange
 
@@ -64,14 +68,14 @@ class ReplanningSettings(Spec):
 # ---------------------------------------------------------------------------- checks at load time
 def check_events(events, n_parts: int) -> None:
     """InputError naming ``events[i].<field>`` when an event cannot work: the fields its kind needs
-    (and only those), times in order, a new name that clashes, a drift of an unknown keep-out."""
+    (and only those), a leg the mission does not have, a new name that clashes, a drift of a
+    keep-out that no earlier entry makes (events are applied in time order; list an appear before
+    the drifts of its keep-out)."""
     known = {f"part_{i}" for i in range(n_parts)}
-    last = 0.0
     for i, ev in enumerate(events):
         field, k = f"events[{i}]", ev.keepout
-        if ev.at < last:
-            raise InputError(f"{field}.at", ev.at, f"events must be in time order (the one before is at {last:g} s)")
-        last = ev.at
+        if ev.leg is not None and ev.leg >= 4 * n_parts:
+            raise InputError(f"{field}.leg", ev.leg, f"the mission has {4 * n_parts} legs (0..{4 * n_parts - 1})")
         needed, unused = (("center", "semi_axes"), ("velocity", "duration")) if ev.kind == "appear" else \
             (("velocity", "duration"), ("center", "semi_axes"))
         for name in needed:
@@ -90,18 +94,18 @@ def check_events(events, n_parts: int) -> None:
 
 
 # ---------------------------------------------------------------------------- applying them
-def apply_event(keep: KeepOuts, event: EventSpec, index: int = 0) -> KeepOuts:
-    """The keep-outs (mission clock) after ``event``. A drift of a keep-out not there yet (a part
-    not placed at that time) is an InputError naming ``events[index].keepout.name``."""
+def apply_event(keep: KeepOuts, event: EventSpec, at: float, index: int = 0) -> KeepOuts:
+    """The keep-outs (mission clock) after ``event`` at mission time ``at``. A drift of a keep-out
+    not there then (a part not placed yet) is an InputError naming ``events[index].keepout.name``."""
     k = event.keepout
     if event.kind == "appear":
         return keep.with_part(k.center, ellipsoid_matrix(k.semi_axes, k.rpy), name=k.name)
     if k.name not in keep.physical.names:
         raise InputError(f"events[{index}].keepout.name", k.name,
-                         f"no such keep-out at t = {event.at:g} s (active: {', '.join(keep.names)})")
+                         f"no such keep-out at t = {at:g} s (active: {', '.join(keep.names)})")
     i = keep.physical.names.index(k.name)
-    start = keep.physical.centers_at(event.at)[0, i] if keep.physical.has_motion else keep.physical.centers[i]
-    motion = Motion(np.array([event.at, event.at + k.duration]),
+    start = keep.physical.centers_at(at)[0, i] if keep.physical.has_motion else keep.physical.centers[i]
+    motion = Motion(np.array([at, at + k.duration]),
                     np.stack([np.zeros(3), np.asarray(k.velocity, float) * k.duration]))
     moved = _moved(keep.ellipsoids, i, start, motion)
     return KeepOuts(_moved(keep.physical, i, start, motion), moved, keep.meshes, keep.inflation)
@@ -128,9 +132,12 @@ def settled(keep: KeepOuts, t: float) -> KeepOuts:
     return KeepOuts(phys, infl, keep.meshes, keep.inflation)
 
 
-def events_in(events, t0: float, t1: float) -> list[tuple[int, EventSpec]]:
-    """(index, event) of the events with ``t0 <= at < t1`` (mission clock), in order."""
-    return [(i, ev) for i, ev in enumerate(events) if t0 <= ev.at < t1]
+def event_time(event: EventSpec, leg_starts: dict) -> float:
+    """When ``event`` happens on the mission clock (``leg_starts``: leg index -> its start so far;
+    inf for an event of a leg not started yet)."""
+    if event.leg is None:
+        return float(event.at)
+    return leg_starts[event.leg] + float(event.at) if event.leg in leg_starts else float("inf")
 
 
 def motion_doc(motion: Motion | None) -> dict | None:

@@ -69,17 +69,16 @@ class LegFlight:
         t, ref, spliced = float(reference.t[0]), reference, False
         while True:
             end = float(ref.t[-1]) + settle
-            upcoming = [(i, ev) for i, ev in enumerate(mission.scenario.events)
-                        if i not in mission.applied_events and ev.at - self.t0 < end - 1e-9]
+            upcoming = mission.due_events(self.t0 + end - 1e-9)
             if not upcoming:
                 x = self._piece(ref, x, keep, t, end)
                 break
-            i, ev = upcoming[0]
-            te = max(self._on_grid(ev.at - self.t0), t)
+            i, ev, at = upcoming[0]
+            te = max(self._on_grid(at - self.t0), t)
             if te > t + 1e-9:
                 x = self._piece(ref, x, keep, t, te)
             t = te
-            keep = apply_event(keep, ev, i)
+            keep = apply_event(keep, ev, self.t0 + te, i)
             mission.applied_events.add(i)
             record = {"event": i, "kind": ev.kind, "keepout": ev.keepout.name, "time_s": self.t0 + te,
                       "leg_time_s": te}
