@@ -46,7 +46,7 @@ from ..scene import KeepOuts, Scene
 from . import legs as adapters
 from . import resume as restoring
 from . import runstate
-from .events import apply_event, event_time, motion_doc, settled, shifted
+from .events import EventSchedule, motion_doc, shifted
 from .replanning import LegFlight
 from .acceptance import RobotBodies, flown_clearance
 from .margins import distinct_offsets, held_part_obstacles
@@ -90,8 +90,7 @@ class AssemblyMission:
         mismatch = self.faults.mismatch
         self.robot.set_payload(0.0)
         self.plant = perturbed_robot(self.robot, mismatch.mass, mismatch.inertia) if mismatch.active else self.robot
-        self.applied_events: set[int] = set()   # indices of the scenario events already in the keep-outs
-        self.leg_starts: dict[int, float] = {}  # leg index -> its start on the mission clock (leg-relative events)
+        self.events = EventSchedule(scenario.events, scenario.controller.dt)   # keep-outs appearing / drifting
 
     # ------------------------------------------------------------------ the loop
     def run(self, *, resume: bool = False, report: bool = False) -> MissionResult:
@@ -105,7 +104,7 @@ class AssemblyMission:
         timeline = Timeline(parts=[PartEvents(t.index, t.layer, t.target, t.pickup) for t in tasks])
         result = MissionResult(sc, tasks, [], timeline, self.out_dir, seed=self.seed)
         self.set_payload(0.0)
-        self.applied_events, self.leg_starts = set(), {}
+        self.events = EventSchedule(sc.events, sc.controller.dt, log=result.events)
         if previous is not None:           # a resume that cannot work is an InputError, before anything is written
             try:
                 x, keep = restoring.restore(self, result, previous)
@@ -184,8 +183,8 @@ class AssemblyMission:
         grasp, retract = (np.asarray(j, dtype=float) for j in (sc.arm.grasp, sc.arm.retract))
         start = time.perf_counter()
         t0 = result.timeline.end_time
-        self.leg_starts[leg.index] = t0
-        keep = self._events_before(keep, t0)
+        self.events.start_leg(leg.index, t0)
+        keep = self.events.up_to(keep, t0)
         local = shifted(keep, -t0)              # the leg flies on its own clock (0 at its start)
         leg.keepouts = list(keep.names)
         try:
@@ -214,7 +213,7 @@ class AssemblyMission:
                 reference = adapters.manipulation_reference(robot, begin, goal, sc.arm.move_time, sc.controller.dt)
                 trajectories["retimed"] = reference
             faults = self.faults.at(t0, leg.index)
-            if len(self.applied_events) < len(sc.events):     # events may come during this leg (replanning.py)
+            if self.events.pending:           # events may come during this leg (replanning.py)
                 flight = LegFlight(self, leg, t0=t0, goal=goal, joints=joints, faults=faults,
                                    planned=leg.kind in PLANNED_KINDS,
                                    held=lambda s, k: self._held_obstacles(leg, s, goal, k)).fly(reference, x, keep)
@@ -284,20 +283,6 @@ class AssemblyMission:
             events.released_at = leg.t0
             keep = keep.with_part(events.placed_at, sc.part.matrix(), name=f"part_{task.index}")
         return keep, problems
-
-    def _events_before(self, keep: KeepOuts, t: float) -> KeepOuts:
-        """The keep-outs (mission clock) with every event not yet applied up to ``t`` applied, and
-        the drifts ended by then made static."""
-        for i, ev, at in self.due_events(t + 1e-9):
-            keep = apply_event(keep, ev, at, i)
-            self.applied_events.add(i)
-        return settled(keep, t)
-
-    def due_events(self, before: float) -> list:
-        """(index, event, mission time) of the events not applied yet that happen before ``before``, in time order."""
-        due = [(i, ev, event_time(ev, self.leg_starts)) for i, ev in enumerate(self.scenario.events)
-               if i not in self.applied_events]
-        return sorted((d for d in due if d[2] < before), key=lambda d: (d[2], d[0]))
 
     def _held_obstacles(self, leg: LegResult, x: np.ndarray, goal: np.ndarray, keep: KeepOuts) -> list[dict]:
         """Configuration-space keep-outs for the part carried on a ``to_place`` leg (margins.py), at the

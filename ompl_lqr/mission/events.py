@@ -19,6 +19,7 @@ start. What the mission does at an event is :mod:`.replanning`'s.
 """
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 import numpy as np
@@ -91,6 +92,46 @@ def check_events(events, n_parts: int) -> None:
         elif k.name not in known:
             raise InputError(f"{field}.keepout.name", k.name, "no earlier appear event and no part of that name "
                                                               f"(known: {', '.join(sorted(known)) or 'none'})")
+
+
+# ---------------------------------------------------------------------------- the mission's schedule
+class EventSchedule:
+    """The scenario's events during one run: which are applied, when each leg started (for
+    leg-relative events), and the log of what was applied when (``log``: {event, kind, keepout,
+    time_s}). Event times are rounded up to the control grid ``dt`` (a flight is split there)."""
+
+    def __init__(self, events, dt: float, log: list | None = None):
+        self.events, self.dt = list(events), float(dt)
+        self.applied: set[int] = set()
+        self.leg_starts: dict[int, float] = {}
+        self.log = [] if log is None else log
+
+    @property
+    def pending(self) -> bool:
+        return len(self.applied) < len(self.events)
+
+    def start_leg(self, index: int, t0: float) -> None:
+        self.leg_starts[index] = float(t0)
+
+    def due(self, before: float) -> list[tuple[int, EventSpec, float]]:
+        """(index, event, mission time) of the events not applied yet that happen before ``before``,
+        in time order."""
+        times = [(i, ev, event_time(ev, self.leg_starts)) for i, ev in enumerate(self.events) if i not in self.applied]
+        due = [(i, ev, self.dt * math.ceil(at / self.dt - 1e-9)) for i, ev, at in times if math.isfinite(at)]
+        return sorted((d for d in due if d[2] < before), key=lambda d: (d[2], d[0]))
+
+    def apply(self, keep: KeepOuts, index: int, event: EventSpec, at: float) -> KeepOuts:
+        """``keep`` after event ``index`` at mission time ``at`` (logged)."""
+        keep = apply_event(keep, event, at, index)
+        self.applied.add(index)
+        self.log.append({"event": index, "kind": event.kind, "keepout": event.keepout.name, "time_s": at})
+        return keep
+
+    def up_to(self, keep: KeepOuts, t: float) -> KeepOuts:
+        """``keep`` with every event due by ``t`` applied, and the drifts ended by then made static."""
+        for i, ev, at in self.due(t + 1e-9):
+            keep = self.apply(keep, i, ev, at)
+        return settled(keep, t)
 
 
 # ---------------------------------------------------------------------------- applying them

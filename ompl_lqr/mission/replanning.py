@@ -31,7 +31,7 @@ from ..errors import OmplLqrError, PlanningError
 from ..scene.clearance import polyline_clearance
 from ..scene.moving import hold_values, split_moving
 from ..trajectory import Trajectory
-from .events import apply_event, shifted
+from .events import shifted
 from .legs import TrackedLeg, tracking_stats
 
 
@@ -69,7 +69,7 @@ class LegFlight:
         t, ref, spliced = float(reference.t[0]), reference, False
         while True:
             end = float(ref.t[-1]) + settle
-            upcoming = mission.due_events(self.t0 + end - 1e-9)
+            upcoming = mission.events.due(self.t0 + end - 1e-9)
             if not upcoming:
                 x = self._piece(ref, x, keep, t, end)
                 break
@@ -78,8 +78,7 @@ class LegFlight:
             if te > t + 1e-9:
                 x = self._piece(ref, x, keep, t, te)
             t = te
-            keep = apply_event(keep, ev, self.t0 + te, i)
-            mission.applied_events.add(i)
+            keep = mission.events.apply(keep, i, ev, self.t0 + te)
             record = {"event": i, "kind": ev.kind, "keepout": ev.keepout.name, "time_s": self.t0 + te,
                       "leg_time_s": te}
             self.replans.append(record)

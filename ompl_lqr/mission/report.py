@@ -172,7 +172,7 @@ def write_report(result, out_dir: str | Path, figures: dict[str, str], replay: s
                  f"{bodies})" if minimum is not None else "no keep-out")
         status = "" if d["status"] == "ok" else f" — **{d['status']}: {d['reason']}**"
         lines.append(f"- leg {d['index']} ({d['kind']}, part {d['part']}): {clear}, {mtext}{extra}{status}")
-    lines += realtime_section(result) + faults_section(result)
+    lines += realtime_section(result) + faults_section(result) + replans_section(result)
     lines += ["", "## Per-leg summary", "", markdown_table(legs), "",
               "Planning columns are for the planned legs; the MPC columns are the controller's solve times per "
               "step. Trajectories of every leg: `index.json` (planned, smoothed, re-timed, flown `.npz`).", ""]
@@ -221,6 +221,33 @@ def faults_section(result) -> list[str]:
     doc = {k: v for k, v in sc.faults.model_dump(mode="json").items() if v not in (None, [], {})}
     return ["", "## Injected faults", "", f"`faults:` {doc}", "",
             "Steps touched (flags over all legs): " + (", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none")]
+
+
+def replans_section(result) -> list[str]:
+    """Each scenario event during the flight: whether the reference was still free, and each
+    replanning attempt (predicted start, budget, planner wall time, success)."""
+    records = result.replans()
+    if not result.scenario.events:
+        return []
+    lines = ["", "## Events and replanning", "",
+             f"{len(result.scenario.events)} scenario event(s), {len(result.events)} applied; replanning budget "
+             f"{result.scenario.replanning.budget:g} s of mission time and {result.scenario.replanning.iterations} "
+             "planner iterations per attempt (ompl_lqr/mission/replanning.py). The planner wall time is this "
+             "machine's; the mission clock gives it the budget.", ""]
+    for r in records:
+        head = f"- t = {r['time_s']:.1f} s, leg {r['leg']}: {r['kind']} of `{r['keepout']}` — "
+        if not r.get("replanned"):
+            lines.append(head + ("**replanning failed**: " if r.get("success") is False else "") + r["reason"])
+            continue
+        lines.append(head + f"{r['reason']}; spliced at t = {r['splice_time_s']:.1f} s"
+                     + (" after a stop (hover fallback)" if r.get("fallback") else ""))
+        for a in r["attempts"]:
+            what = (f"planner {a['planner_seconds']:.2f} s wall, {a['planner_iterations']} iterations: success"
+                    if a.get("success") else f"failed ({a.get('reason', '')})")
+            budget = f"{a['budget_s']:g} s" + (f", {a['iterations']} iterations" if a["iterations"] else ", the leg's budget")
+            lines.append(f"  - attempt {a['attempt']} ({a['mode']}) from t = {a['start_time_s']:.1f} s, predicted start "
+                         f"{a['predicted_start']} at {a['predicted_speed_m_s']:.3f} m/s, budget {budget}: {what}")
+    return lines
 
 
 # ---------------------------------------------------------------------------- figures and replay
@@ -305,8 +332,25 @@ def write_outputs(result, robot, out_dir: str | Path, *, replay_step: float = 0.
     figures = write_figures(result, robot, out_dir)
     replay = None
     if result.timeline.legs:
-        payload = build_payload(result.timeline, robot, result.scenario, result.trajectories, frame_step=replay_step)
+        payload = build_payload(result.timeline, robot, result.scenario, result.trajectories, frame_step=replay_step,
+                                replans=result.replans(), keepouts=event_keepouts(result))
         write_replay(out_dir / "replay.html", payload, title=f"ompl-lqr assembly replay: {result.scenario.name}")
         replay = "replay.html"
     report = write_report(result, out_dir, figures, replay)
     return {"figures": figures, "replay": replay, "report": str(report.relative_to(out_dir))}
+
+
+def event_keepouts(result):
+    """(EllipsoidSet on the mission clock, appear times) of the keep-outs the scenario's events
+    made, with their drifts, replayed from the run's event log (for the replay)."""
+    from ..scene import EllipsoidSet, KeepOuts
+    from .events import apply_event
+
+    keep, since = KeepOuts.build(EllipsoidSet.empty()), {}
+    for entry in result.events:
+        event = result.scenario.events[entry["event"]]
+        if event.kind == "appear":
+            since[event.keepout.name] = entry["time_s"]
+        if event.keepout.name in since:      # a drifting placed part is drawn where it was placed
+            keep = apply_event(keep, event, entry["time_s"], entry["event"])
+    return keep.physical, [since[n] for n in keep.physical.names]

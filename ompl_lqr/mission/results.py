@@ -62,6 +62,7 @@ class MissionResult:
     resumed_legs: int = 0                              # legs restored from an earlier run
     compute_times: dict = field(default_factory=dict)  # leg name -> (K,) wall time of each control step [s]
     cpu_times: dict = field(default_factory=dict)      # leg name -> (K,) CPU time of each control step [s]
+    events: list = field(default_factory=list)         # the scenario events applied: {event, kind, keepout, time_s}
 
     @property
     def parts_placed(self) -> int:
@@ -95,8 +96,12 @@ class MissionResult:
                 "wall_time_s": self.wall_time_s, "mission_time_s": self.timeline.end_time,
                 "placement_tolerance_m": self.scenario.checks.placement_tolerance,
                 "run": dict(self.run), "report": self.report, "resumed_legs": self.resumed_legs,
-                "realtime": self.realtime(), "reproducible": self.reproducible(),
-                "legs": [leg.as_dict() for leg in self.legs]}
+                "realtime": self.realtime(), "reproducible": self.reproducible(), "events": list(self.events),
+                "replans": self.replans(), "legs": [leg.as_dict() for leg in self.legs]}
+
+    def replans(self) -> list[dict]:
+        """Every leg's event records (replanning.py), with the leg's name, in mission order."""
+        return [{"leg": leg.name, **r} for leg in self.legs for r in leg.replans]
 
 
 def _p99_max(ms: np.ndarray) -> dict:

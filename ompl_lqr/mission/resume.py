@@ -4,7 +4,7 @@ The earlier run's ``summary.json`` lists its legs in order; the longest prefix o
 "ok" whose files are all on disk is kept. Each kept leg is replayed through the mission's own
 bookkeeping (:meth:`AssemblyMission.book_leg`) with its saved flown trajectory, which restores the
 mission clock, every part's events, the payload (a part held after a grasp) and the keep-outs (the
-parts released so far); the robot continues from the last kept leg's final flown state. Every
+parts released so far, and the scenario events up to each leg's end); the robot continues from the last kept leg's final flown state. Every
 later leg's folder is removed, and the mission flies on from the next leg. The report then covers
 all legs, kept and new.
 
@@ -49,6 +49,9 @@ def restore(mission, result, previous: dict):
         task = result.tasks[leg.part]
         mission.begin_leg(result, task, leg.kind)
         trajectories = {kind: Trajectory.load(out / path) for kind, path in leg.files.items() if kind in TRAJECTORY_KINDS}
+        t0 = result.timeline.end_time     # the scenario events up to the leg's end, as the run applied them
+        mission.events.start_leg(leg.index, t0)
+        keep = mission.events.up_to(keep, t0 + trajectories["flown"].duration - 1e-6)
         keep, _ = mission.book_leg(leg, task, trajectories["flown"], keep, result)
         result.legs.append(leg)
         result.trajectories[leg.name] = trajectories

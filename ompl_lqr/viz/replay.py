@@ -29,8 +29,10 @@ _PAYLOAD_RE = re.compile(r'<script type="application/json" id="mission-data">(.*
 
 
 def build_payload(timeline, robot, scenario, trajectories: dict | None = None, frame_step: float = 0.5,
-                  base_size=None) -> dict:
-    """The replay's data from a mission :class:`~ompl_lqr.mission.timeline.Timeline`."""
+                  base_size=None, replans: list | None = None, keepouts=None) -> dict:
+    """The replay's data from a mission :class:`~ompl_lqr.mission.timeline.Timeline`. ``replans``:
+    the mission's event records (marked where and when each replan started); ``keepouts``: (an
+    EllipsoidSet on the mission clock, the time each appears) of the keep-outs events made."""
     t, xs, _ = timeline.samples(frame_step)
     base, arm, centers, status = [], [], [], []
     links = None
@@ -68,7 +70,28 @@ def build_payload(timeline, robot, scenario, trajectories: dict | None = None, f
         "paths": paths,
         "legs": [{"name": f"{i:02d}_{k}_part{p}", "kind": k, "part": int(p), "t0": float(t0),
                   "duration": float(tr.duration)} for t0, tr, i, k, p in timeline.legs],
+        "replans": [_replan_mark(r) for r in (replans or [])],
+        "keepouts": _event_keepouts(keepouts, t),
     }
+
+
+def _replan_mark(record: dict) -> dict:
+    """Where (the first attempt's predicted start, else none) and when an event was handled, and a label."""
+    attempts = record.get("attempts") or []
+    label = (f"t={record['time_s']:.1f}s {record['kind']} {record['keepout']}: "
+             + ("replanned" + (" (hover)" if record.get("fallback") else "") if record.get("replanned")
+                else ("replan FAILED" if record.get("success") is False else "reference still free")))
+    return {"t": float(record["time_s"]), "label": label,
+            "xyz": attempts[0]["predicted_start"] if attempts else None}
+
+
+def _event_keepouts(keepouts, t) -> list[dict]:
+    if keepouts is None or not len(keepouts[0]):
+        return []
+    ells, since = keepouts
+    centers = ells.centers_at(t, len(t)) if ells.has_motion else np.broadcast_to(ells.centers, (len(t), len(ells), 3))
+    return [{"name": name, "since": float(since[k]), "semi_axes": (1.0 / np.sqrt(np.diag(ells.P[k]))).tolist(),
+             "centers": _round(centers[:, k])} for k, name in enumerate(ells.names)]
 
 
 def write_replay(path: str | Path, payload: dict, title: str = "ompl-lqr assembly replay") -> Path:
@@ -119,7 +142,7 @@ _TEMPLATE = """<!DOCTYPE html>
 <script>%PLOTLYJS%</script>
 </head><body data-replay-status="loading">
 <div id="bar"><button id="play">play</button><input id="slider" type="range" min="0" max="0" value="0" step="1">
-<span id="clock">t = 0.0 s</span><span id="leg"></span></div>
+<span id="clock">t = 0.0 s</span><span id="leg"></span><span id="event" style="color:#8e44ad"></span></div>
 <div id="plot"></div>
 <script type="application/json" id="mission-data">%DATA%</script>
 <script>%APP%</script>
@@ -168,6 +191,12 @@ traces.push({type:'scatter3d',mode:'lines+markers',name:'arm',x:[],y:[],z:[],lin
 const iParts=traces.length, P=D.parts.status[0]?D.parts.status[0].length:0;
 for (let p=0; p<P; p++) traces.push(Object.assign({type:'mesh3d',name:'part '+p,i:SI,j:SJ,k:SK,color:'#f39c12',opacity:0.9,showlegend:p===0,visible:false},
   ellipsoid([0,0,0],D.parts.semi_axes)));
+const marks=D.replans||[], withXyz=marks.filter(m=>m.xyz);
+if (withXyz.length) traces.push({type:'scatter3d',mode:'markers+text',name:'replans',x:withXyz.map(m=>m.xyz[0]),
+  y:withXyz.map(m=>m.xyz[1]),z:withXyz.map(m=>m.xyz[2]),text:withXyz.map(m=>m.label),marker:{size:5,color:'#8e44ad',symbol:'diamond'}});
+const iKeep=traces.length, EK=D.keepouts||[];
+for (const k of EK) traces.push(Object.assign({type:'mesh3d',name:k.name,i:SI,j:SJ,k:SK,color:'#8e44ad',opacity:0.6,visible:false},
+  ellipsoid(k.centers[0],k.semi_axes)));
 const layout={margin:{l:0,r:0,t:30,b:0},title:{text:'assembly '+D.scenario},scene:{aspectmode:'data'},legend:{x:0,y:1},uirevision:'keep'};
 function frame(f){
   const b=D.base[f], c=[b[0],b[1],b[2]], R=b.slice(3);
@@ -183,6 +212,11 @@ function frame(f){
   if (P) Plotly.restyle('plot',look,pidx);
   const t=D.times[f]; document.getElementById('clock').textContent='t = '+t.toFixed(1)+' s';
   const leg=D.legs.filter(l=>t>=l.t0-1e-9).pop(); document.getElementById('leg').textContent=leg?('leg '+leg.name):'';
+  const mark=marks.filter(m=>t>=m.t-1e-9&&t<m.t+3).pop(); document.getElementById('event').textContent=mark?mark.label:'';
+  if (EK.length){ const g={x:[],y:[],z:[],visible:[]}, ids=[];
+    EK.forEach((k,n)=>{ const e=ellipsoid(k.centers[f],k.semi_axes); g.x.push(e.x); g.y.push(e.y); g.z.push(e.z);
+      g.visible.push(t>=k.since-1e-9); ids.push(iKeep+n); });
+    Plotly.restyle('plot',g,ids); }
 }
 const slider=document.getElementById('slider'); slider.max=Math.max(F-1,0);
 slider.addEventListener('input',()=>frame(+slider.value));
