@@ -105,6 +105,7 @@ def out_flag(tmp: Path, command: list[str] | None = None) -> list[str]:
 # ---------------------------------------------------------------------------- scenes, scenarios
 SCENES = sorted(p for p in (resources.data_dir() / "scenes").glob("*.yaml") if "goal" in load(p))
 SCENARIO = resources.scene_file("pyramid_assembly")
+REPLAN_SCENARIO = resources.scene_file("pyramid_replan")      # adds events: and replanning:
 
 
 def plan_scene(scene: Path) -> list[str]:
@@ -481,7 +482,7 @@ def output_cases() -> list[Case]:
 
 
 # ---------------------------------------------------------------------------- the corpus
-CORPUS = (file_cases("scene", SCENES, plan_scene) + file_cases("scenario", [SCENARIO], assemble_scenario)
+CORPUS = (file_cases("scene", SCENES, plan_scene) + file_cases("scenario", [SCENARIO, REPLAN_SCENARIO], assemble_scenario)
           + robot_cases() + urdf_cases() + planner_cases() + yaml_format_cases() + trajectory_cases()
           + flag_cases() + output_cases())
 
