@@ -67,16 +67,20 @@ def test_cut_and_splice_against_plain_loops():
 def test_reference_free_against_dense_time_brute_force(astrobee):
     ref = line(astrobee, (0.0, 0.0, 0.0), (2.0, 0.0, 0.0))
     base = KeepOuts.build(EllipsoidSet.empty())
-    crossing = {"at": 0.0, "kind": "appear", "keepout": {"name": "d", "center": [1.0, -1.0, 0.0], "semi_axes": [0.1] * 3}}
-    for vy, duration in ((0.5, 2.0), (0.2, 3.0), (0.2, 10.0), (-0.1, 5.0)):
+    outcomes = set()
+    for x, vy, duration in ((1.0, 0.5, 2.0), (1.0, 0.2, 3.0), (1.0, 0.2, 10.0), (1.0, -0.1, 5.0),
+                            (2.0, 0.1, 10.0)):       # the last one reaches the goal after the reference ends
+        crossing = {"at": 0.0, "kind": "appear", "keepout": {"name": "d", "center": [x, -1.0, 0.0], "semi_axes": [0.1] * 3}}
         keep = apply_event(base, EventSpec.model_validate(crossing), 0.0)
         drift = {"at": 1.0, "kind": "drift", "keepout": {"name": "d", "velocity": [0.0, vy, 0.0], "duration": duration}}
         keep = apply_event(keep, EventSpec.model_validate(drift), 1.0)
         for t in (0.0, 3.0, 6.0):
-            dense = np.linspace(t, ref.t[-1] + 30.0, 20000)      # the path at its times, then the hold
-            pts = np.array([ref.state_at(tk)[:3] for tk in dense])
-            brute = bool(np.all([keep.is_free(p, tk) for p, tk in zip(pts[::10], dense[::10])]))
-            assert reference_free(ref, t, keep) == brute, (vy, duration, t)
+            dense = np.linspace(t, ref.t[-1] + 30.0, 40000)      # the path at its times, then the hold
+            pts = np.column_stack([np.interp(dense, ref.t, ref.x[:, i]) for i in range(3)])
+            brute = bool(np.all(keep.is_free(pts, dense)))
+            assert reference_free(ref, t, keep) == brute, (x, vy, duration, t)
+            outcomes.add((brute, t if x == 2.0 else None))
+    assert {(True, None), (False, None), (False, 6.0)} <= outcomes     # free, blocked, blocked by the hold alone
 
 
 # ---------------------------------------------------------------------------- the split flight
@@ -176,3 +180,52 @@ def test_join_logs_of_one_piece_is_that_piece_and_pieces_concatenate(astrobee):
     j = join_logs([a, b])
     assert j.steps == a.steps + b.steps and len(j.t) == j.steps + 1 and len(j.status) == j.steps
     np.testing.assert_array_equal(j.x, np.vstack([a.x, b.x[1:]]))
+
+
+# ---------------------------------------------------------------------------- the real thing
+@pytest.mark.slow
+def test_two_part_mission_with_an_appear_and_a_drift_replans_in_flight_and_stays_clear(tmp_path, astrobee):
+    """`ompl-lqr assemble --scenario pyramid_replan --parts 2`: each event blocks the reference it
+    meets (checked, not assumed), the robot replans in flight and splices, and every leg is clear."""
+    import argparse
+    import json
+
+    from ompl_lqr.commands import assemble as assemble_command
+    from ompl_lqr.viz.replay import extract_payload
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("-q", "--quiet", action="store_true")
+    assemble_command.add_arguments(parser)
+    out = tmp_path / "assemble"
+    args = parser.parse_args(["--scenario", "pyramid_replan", "--parts", "2", "--out", str(out), "--no-progress", "-q"])
+    rc = assemble_command.run(args)
+    summary = json.loads((out / "summary.json").read_text())
+    assert rc == 0 and summary["status"] == "complete" and summary["parts_placed"] == 2, summary["reason"]
+    for leg in summary["legs"]:
+        assert leg["status"] == "ok" and leg["clearance"]["clear"] and leg["clearance"]["min_clearance_m"] > 0, leg
+    replans = summary["replans"]
+    assert [(r["kind"], r["leg"]) for r in replans] == [("appear", "02_to_place_part0"), ("drift", "06_to_place_part1")]
+    for r in replans:
+        assert r["reference_free"] is False, r                        # the event did block the reference
+        assert r["replanned"] and r["success"] and r["fallback"] is None
+        first = r["attempts"][0]
+        assert first["success"] and first["planner_iterations"] == first["iterations"] == 300
+        assert r["splice_time_s"] == pytest.approx(r["time_s"] + first["budget_s"])
+        leg = next(d for d in summary["legs"] if d["name"] == r["leg"])
+        spliced, initial = (Trajectory.load(out / leg["files"][k]) for k in ("retimed", "retimed_initial"))
+        flown = Trajectory.load(out / leg["files"]["flown"])
+        cut_at = r["splice_time_s"] - leg["t0"]
+        before = initial.t < cut_at - 1e-9
+        np.testing.assert_array_equal(spliced.x[: before.sum()], initial.x[before])     # the old reference until the splice
+        assert np.max(np.abs(spliced.x[before.sum():, :3] - np.array([initial.state_at(t)[:3] for t in
+                                                                         spliced.t[before.sum():]]))) > 0.05
+        assert np.all(np.diff(flown.t) > 0) and flown.t[-1] >= spliced.t[-1]            # one flight, no stop
+        speed = np.linalg.norm(flown.x[:, astrobee.layout.linear_velocity], axis=1)
+        at = np.searchsorted(flown.t, cut_at)
+        assert speed[at] > 0.02                                        # still moving when the new reference starts
+    report = (out / "report.md").read_text()
+    assert "## Events and replanning" in report and report.count("the rest of the reference was blocked") == 2
+    payload = extract_payload((out / "replay.html").read_text())
+    assert len(payload["replans"]) == 2 and all(m["xyz"] for m in payload["replans"])
+    assert [k["name"] for k in payload["keepouts"]] == ["debris"]
