@@ -3,7 +3,7 @@
 # the robot on its way to place part 0, and it starts to drift toward the robot while it carries
 # part 1: each time the rest of the reference is blocked, the robot replans from the state predicted
 # at the end of the replanning budget while the MPC keeps flying, and the new reference is spliced in
-# (docs/mission.md "Events and in-flight replanning"; ompl_lqr/mission/events.py, replanning.py).
+# (docs/tutorial.md "Events and in-flight replanning"; ompl_lqr/mission/events.py, replanning.py).
 # The events are tied to legs 2 and 6 (the first two parts); later parts are flown with the debris
 # where it stopped.
 name: pyramid_replan
