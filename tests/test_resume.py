@@ -110,3 +110,58 @@ def test_resume_refuses_another_scenario_or_seed(tmp_path, astrobee, scenario):
     fresh = AssemblyMission(scenario, tmp_path / "empty", robot=astrobee, planner=straight_plan,
                             tracker=perfect_track, progress=False).run(resume=True)
     assert fresh.status == "complete" and fresh.resumed_legs == 0
+
+
+# ---------------------------------------------------------------------------- with scenario events
+def perfect_pieces(robot, reference, x0, keepouts, settings, *, joint_targets=None, until=None, **_):
+    """Flies the reference exactly up to ``until`` on the control grid, with a log (a leg flown in
+    pieces at events joins them)."""
+    from ompl_lqr.control.simulator import SimulationLog
+    from ompl_lqr.mission.legs import TrackedLeg
+
+    t0, dt = float(reference.t[0]), settings.dt
+    until = reference.t[-1] + settings.settle_time if until is None else until
+    n = int(np.ceil((until - t0) / dt - 1e-9))
+    t = t0 + dt * np.arange(n + 1)
+    x = np.array([reference.state_at(tk) for tk in t])
+    if joint_targets is not None:
+        x[:, robot.layout.joints] = joint_targets
+    zeros = np.zeros((n, robot.nu))
+    log = SimulationLog("perfect", t, x, zeros, zeros, x, np.zeros(n), np.zeros(n, int), ["ok"] * n, [[] for _ in range(n)],
+                        [""] * n, {}, np.full(n + 1, np.inf))
+    return TrackedLeg(log.to_trajectory(), {}, log)
+
+
+def test_a_resumed_mission_reapplies_the_scenario_events(tmp_path, astrobee):
+    doc = Scenario.load().with_overrides(parts=2).to_dict()
+    doc["events"] = [   # far from every route: applied (leg 1 in flight, leg 3 in flight), nothing to replan
+        {"at": 0.5, "leg": 1, "kind": "appear", "keepout": {"name": "debris", "center": [2.5, -1.2, 1.2],
+                                                            "semi_axes": [0.05, 0.05, 0.05]}},
+        {"at": 0.3, "leg": 3, "kind": "drift", "keepout": {"name": "debris", "velocity": [0.0, 0.02, 0.0], "duration": 5.0}}]
+    sc = Scenario.from_dict(doc, "test")
+    straight = AssemblyMission(sc, tmp_path / "straight", robot=astrobee, planner=straight_plan,
+                               tracker=perfect_pieces, progress=False).run()
+    assert straight.status == "complete" and [e["event"] for e in straight.events] == [0, 1]
+    assert [r["reference_free"] for r in straight.replans()] == [None, None]     # manipulation legs
+
+    def interrupting(robot, reference, x0, keepouts, settings, **kw):
+        if robot.payload > 0 and "part_0" in keepouts.names:      # leg 6: part 1 carried, part 0 placed
+            raise KeyboardInterrupt
+        return perfect_pieces(robot, reference, x0, keepouts, settings, **kw)
+
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        AssemblyMission(sc, out, robot=astrobee, planner=straight_plan, tracker=interrupting, progress=False).run()
+    seen = []
+
+    def watching(robot, reference, x0, keepouts, settings, **kw):
+        seen.append(keepouts)
+        return perfect_pieces(robot, reference, x0, keepouts, settings, **kw)
+
+    resumed = AssemblyMission(sc, out, robot=astrobee, planner=straight_plan, tracker=watching,
+                              progress=False).run(resume=True)
+    assert resumed.resumed_legs == 6
+    assert resumed.events == straight.events
+    i = seen[0].physical.names.index("debris")               # restored where the drift left it (0.1 m along +y)
+    np.testing.assert_allclose(seen[0].physical.centers[i], [2.5, -1.1, 1.2], atol=1e-9)
+    _same_mission(resumed, straight)
