@@ -50,16 +50,18 @@ class Flight:
 
 
 class LegFlight:
-    """Flies one leg of ``mission`` (an :class:`~.assembly.AssemblyMission`) through the events
-    still to come. ``context``: what a replan of this leg needs (``goal``, ``joints``, ``held``:
-    a function of (state, leg-clock keep-outs) giving the carried part's keep-outs, ``faults``)."""
+    """Flies one leg of ``mission`` (an :class:`~.assembly.AssemblyMission`: its ``track``, ``plan``,
+    ``events``, ``_leg_scene``) through the events still to come, from leg start ``t0`` (mission
+    clock). A replan needs the leg's ``goal``, arm ``joints``, ``held`` (state, leg-clock keep-outs)
+    -> the carried part's keep-outs, and the flight's ``faults``; ``planned``: False for a
+    manipulation leg (no planner: events are applied, nothing is replanned)."""
 
     def __init__(self, mission, leg, *, t0: float, goal, joints, held, faults, planned: bool):
         self.mission, self.leg, self.t0 = mission, leg, float(t0)
         self.goal, self.joints, self.held, self.faults, self.planned = goal, joints, held, faults, planned
         sc = mission.scenario
         self.settings, self.replanning = sc.controller, sc.replanning
-        self.logs, self.pieces, self.replans, self.new_references = [], [], [], []
+        self.logs, self.pieces, self.replans, self.new_references, self.stats = [], [], [], [], []
         self.u = None
 
     # ------------------------------------------------------------------ the loop
@@ -95,7 +97,9 @@ class LegFlight:
             ref, x, t = self._replan(record, ref, x, keep, t)
             spliced = True
         log = join_logs(self.logs)
-        tracked = TrackedLeg(log.to_trajectory(), tracking_stats(log, self.settings, 0.0, True), log)
+        first = self.stats[0]                # the controller was built (or reused) for the first piece
+        stats = tracking_stats(log, self.settings, first.get("build_time_s", 0.0), first.get("reused", False))
+        tracked = TrackedLeg(log.to_trajectory(), {**stats, "pieces": len(self.logs)}, log)
         return Flight(tracked, self.pieces, keep, self.replans, ref if spliced else None, self.new_references)
 
     def _replan(self, record: dict, ref: Trajectory, x, keep, t: float):
@@ -118,8 +122,7 @@ class LegFlight:
                 planned = self._plan(x_pred, keep, tp, settings, k)
             except OmplLqrError as exc:
                 entry.update(success=False, reason=f"{type(exc).__name__}: {exc}")
-                x, t = self._piece(meanwhile, x, keep, t, tp), tp
-                ref = meanwhile if hover else ref
+                x, t = self._piece(meanwhile, x, keep, t, tp), tp    # the budget is spent: flown on meanwhile
                 continue
             entry.update(success=True, planner_seconds=planned.stats["planning_time_s"],
                          planner_iterations=planned.stats["iterations"],
@@ -146,6 +149,7 @@ class LegFlight:
         tracked = m.track(m.robot, cut(ref, t), x, local, self.settings, joint_targets=self.joints, plant=m.plant,
                           faults=self.faults, until=until, u0=self.u)
         self.logs.append(tracked.log)
+        self.stats.append(tracked.stats)
         self.pieces.append((tracked.flown, local))
         self.u = tracked.log.u[-1].copy() if tracked.log.steps else self.u
         return tracked.flown.x[-1].copy()
