@@ -172,6 +172,18 @@ def test_failed_attempts_use_their_budget_then_the_robot_stops_and_plans_from_re
     assert record["fallback"] == "hover" and record["splice_time_s"] == pytest.approx(6.0)
 
 
+def test_when_every_attempt_fails_the_leg_fails_with_the_attempts_recorded(astrobee):
+    ref = line(astrobee, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    stand = Stand(astrobee, debris([0.8, 0.0, 0.0], at=1.0), fail=3)
+    keep = KeepOuts.build(EllipsoidSet.empty(), inflation=stand.scenario.inflation())
+    flight = LegFlight(stand, SimpleNamespace(index=0), t0=0.0, goal=ref.x[-1], joints=None,
+                       held=lambda x, k: [], faults=None, planned=True)
+    with pytest.raises(PlanningError, match="replanning after event 0"):
+        flight.fly(ref, ref.x[0].copy(), keep)
+    (record,) = flight.replans
+    assert record["success"] is False and not record["replanned"] and len(record["attempts"]) == 3
+
+
 def test_join_logs_of_one_piece_is_that_piece_and_pieces_concatenate(astrobee):
     ref = line(astrobee, (0.0, 0.0, 0.0), (0.5, 0.0, 0.0), 3.0)
     a = simulate(astrobee, FeedForward(), cut(ref, 0.0), ref.x[0], duration=1.0)

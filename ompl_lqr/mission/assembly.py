@@ -214,10 +214,12 @@ class AssemblyMission:
                 trajectories["retimed"] = reference
             faults = self.faults.at(t0, leg.index)
             if self.events.pending:           # events may come during this leg (replanning.py)
-                flight = LegFlight(self, leg, t0=t0, goal=goal, joints=joints, faults=faults,
+                flying = LegFlight(self, leg, t0=t0, goal=goal, joints=joints, faults=faults,
                                    planned=leg.kind in PLANNED_KINDS,
-                                   held=lambda s, k: self._held_obstacles(leg, s, goal, k)).fly(reference, x, keep)
-                tracked, pieces, keep, leg.replans = flight.tracked, flight.pieces, flight.keep, flight.replans
+                                   held=lambda s, k: self._held_obstacles(leg, s, goal, k))
+                leg.replans = flying.replans              # (filled as it flies: kept if a replan fails)
+                flight = flying.fly(reference, x, keep)
+                tracked, pieces, keep = flight.tracked, flight.pieces, flight.keep
                 if flight.reference is not None:
                     trajectories.update(retimed_initial=reference, retimed=flight.reference)
                     trajectories.update({f"replanned_{k}": r for k, r in enumerate(flight.new_references)})
