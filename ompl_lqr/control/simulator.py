@@ -1,7 +1,9 @@
 """Closed-loop simulation: a controller flies a reference on the nonlinear plant.
 
 The plant is any System (the pinocchio :class:`~ompl_lqr.model.robot.RobotModel` for the robot),
-integrated with ``substeps`` RK4 steps per controller step (finer than the controller's model). Per
+integrated with ``substeps`` RK4 steps per controller step (finer than the controller's model; the
+so3 robot's RK4 runs in its exponential chart, R = C exp(phi) stays a rotation, and its
+``wrap_state`` swaps in the shadow rotation vector after a step that left |phi| > 1.5 pi). Per
 step the controller sees the (optionally noisy) state, returns an input, the input is saturated to
 the actuator limits (optional) and a disturbance (generalised force in input coordinates, optional)
 is added before it reaches the plant.
@@ -228,6 +230,7 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
     keep = keepouts if isinstance(keepouts, EllipsoidConstraints) else EllipsoidConstraints(keepouts)
     faults = faults if faults is not None else FaultPlan()
     layout = getattr(plant, "layout", None)
+    wrap = getattr(plant, "wrap_state", None)
     noise, rng = _noise(state_noise, rng, faults, plant)
     disturb = _disturbance(disturbance, nu)
     backup = fallback if fallback is not None else ReferenceFallback(reference)
@@ -299,6 +302,8 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
         latency = 0.0 if delay is None else delay.latency_for(dt, compute[k])
         us[k] = held if latency > 0.5 * dt else u      # the input acting over most of the step
         x = _integrate(plant, x, [(latency, held), (dt - latency, u)], extra, dt / int(substeps))
+        if wrap is not None:       # the so3 plant keeps its rotation vector short (RobotModel.wrap_state)
+            x = wrap(x)
         held = u
         if delay is not None and commit is not None:
             commit(held)

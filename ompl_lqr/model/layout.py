@@ -3,6 +3,9 @@
 x = [p (3, world, m), eta (3, ZYX Euler roll/pitch/yaw, rad), q (n joints, rad),
      p_dot (3, world, m/s), eta_dot (3, rad/s), q_dot (n, rad/s)]
 u = [F (3, body frame, N), tau (3, body frame, N m), tau_joints (n, N m)]
+
+With ``attitude="so3"`` the same slots hold the rotation vector phi (R = C exp(phi) about the chart
+centre C, :mod:`.so3`) and the BODY angular velocity omega instead of eta and eta_dot.
 """
 from __future__ import annotations
 
@@ -10,12 +13,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
+
+ATTITUDE_FORMS = ("euler", "so3")
+
 
 @dataclass(frozen=True)
 class StateLayout:
     """Index bookkeeping for ``x`` and ``u``; ``n_joints`` is the arm's degree of freedom."""
 
     n_joints: int
+    attitude_form: str = "euler"   # "euler" (the paper's ZYX angles + rates) or "so3" (rotation vector + omega)
+
+    def __post_init__(self):
+        if self.attitude_form not in ATTITUDE_FORMS:
+            raise InputError("attitude", self.attitude_form, f"must be one of {ATTITUDE_FORMS}")
 
     @property
     def n_coords(self) -> int:
@@ -73,8 +85,12 @@ class StateLayout:
         return np.arange(6)
 
     def state_names(self) -> list[str]:
-        coords = ["x", "y", "z", "roll", "pitch", "yaw"] + [f"q{i + 1}" for i in range(self.n_joints)]
-        return coords + [f"d{c}" for c in coords]
+        angles = ["roll", "pitch", "yaw"] if self.attitude_form == "euler" else ["rx", "ry", "rz"]
+        coords = ["x", "y", "z", *angles] + [f"q{i + 1}" for i in range(self.n_joints)]
+        rates = [f"d{c}" for c in coords]
+        if self.attitude_form == "so3":
+            rates[3:6] = ["wx", "wy", "wz"]     # body angular velocity
+        return coords + rates
 
     def input_names(self) -> list[str]:
         return ["Fx", "Fy", "Fz", "Tx", "Ty", "Tz"] + [f"tau{i + 1}" for i in range(self.n_joints)]

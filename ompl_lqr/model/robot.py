@@ -3,7 +3,9 @@
 Gives the paper's continuous dynamics x_dot = f(x, u) from G(x) q_ddot + D(x, q_dot) q_dot = tau
 (pinocchio's CRBA, Coriolis matrix and ABA), its analytical Jacobians (pinocchio's ABA derivatives
 chained through the Euler-angle maps), and the conversion between our state and pinocchio's (q, v).
-The state layout is in :mod:`ompl_lqr.model.layout`.
+The state layout is in :mod:`ompl_lqr.model.layout`. ``attitude="so3"`` swaps the ZYX Euler angles
+and their rates for a rotation vector about a chart centre and the body angular velocity (no
+singularity: :mod:`.so3_dynamics`); the Euler form stays the default (the paper's).
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ from .. import resources
 from ..validation import as_array
 from ..errors import InputError, ModelError
 from . import rotations as rot
+from . import so3, so3_dynamics
 from .description import RobotDescription, check_collision_radius
 from .inertia_checks import check_bodies, check_urdf_links
 from .layout import StateLayout
@@ -35,7 +38,7 @@ class RobotModel:
 
     def __init__(self, model: pin.Model, *, name: str, end_effector: str = "end_effector",
                  limits: ActuatorLimits | None = None, collision_radius: float = 0.25,
-                 urdf: Path | None = None):
+                 urdf: Path | None = None, attitude: str = "euler"):
         _check_structure(model, name)
         check_bodies(model, urdf.name if urdf is not None else name)
         if not model.existFrame(end_effector):
@@ -45,7 +48,8 @@ class RobotModel:
         self.data = model.createData()
         self.name = name
         self.urdf = urdf
-        self.layout = StateLayout(model.nv - 6)
+        self.layout = StateLayout(model.nv - 6, attitude)
+        self.chart_centre = np.eye(3)      # so3 form: R = chart_centre exp(phi)
         self.end_effector = end_effector
         self.ee_frame_id = model.getFrameId(end_effector)
         self.collision_radius = check_collision_radius(collision_radius, name)
@@ -61,7 +65,8 @@ class RobotModel:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_urdf(cls, path: str | Path, *, name: str | None = None, end_effector: str = "end_effector",
-                  limits: ActuatorLimits | None = None, collision_radius: float = 0.25) -> "RobotModel":
+                  limits: ActuatorLimits | None = None, collision_radius: float = 0.25,
+                  attitude: str = "euler") -> "RobotModel":
         """Load any URDF whose root link floats freely in space (a free-flyer joint is added)."""
         path = Path(path)
         if not path.is_file():
@@ -72,27 +77,33 @@ class RobotModel:
         except (RuntimeError, ValueError) as exc:
             raise ModelError(f"{path}: malformed URDF ({str(exc).strip().splitlines()[0]})") from None
         return cls(model, name=name or path.stem, end_effector=end_effector, limits=limits,
-                   collision_radius=collision_radius, urdf=path)
+                   collision_radius=collision_radius, urdf=path, attitude=attitude)
 
     @classmethod
-    def load(cls, robot: str | Path = "astrobee_arm") -> "RobotModel":
-        """A shipped robot by name (``astrobee_arm``: the paper's; ``astrobee_real``) or a YAML file."""
+    def load(cls, robot: str | Path = "astrobee_arm", attitude: str = "euler") -> "RobotModel":
+        """A shipped robot by name (``astrobee_arm``: the paper's; ``astrobee_real``) or a YAML file;
+        ``attitude``: ``"euler"`` (the paper's ZYX angles and rates) or ``"so3"`` (no singularity)."""
         path = Path(robot)
         if path.suffix not in (".yaml", ".yml"):
             if path.suffix == ".urdf":
                 log.warning("%s: a URDF without a robot description has unlimited actuators "
                             "(data/robots/*.yaml gives limits)", path.name)
-                return cls.from_urdf(path)
+                return cls.from_urdf(path, attitude=attitude)
             path = resources.robot_file(str(robot))
             if not path.is_file():
                 raise ModelError(f"unknown robot {robot!r}: no {path.name} in {path.parent}")
         desc = RobotDescription.from_yaml(path)
         robot_model = cls.from_urdf(desc.urdf, name=desc.name, end_effector=desc.end_effector,
-                                    collision_radius=desc.collision_radius)
+                                    collision_radius=desc.collision_radius, attitude=attitude)
         robot_model.limits = desc.actuator_limits(robot_model.layout)
         return robot_model
 
     # ------------------------------------------------------------------ sizes and names
+    @property
+    def attitude_form(self) -> str:
+        """``"euler"`` or ``"so3"`` (:class:`StateLayout`)."""
+        return self.layout.attitude_form
+
     @property
     def nx(self) -> int:
         return self.layout.nx
@@ -136,6 +147,8 @@ class RobotModel:
         """Our state -> pinocchio configuration q (position, quaternion xyzw, joints) and velocity v
         (body-frame linear and angular velocity, joint rates)."""
         x = self.check_state(x)
+        if self.attitude_form == "so3":
+            return so3_dynamics.to_pinocchio(self, x)
         lay = self.layout
         eul = x[lay.attitude]
         R = rot.rotation(eul)
@@ -149,6 +162,8 @@ class RobotModel:
         """Pinocchio (q, v) -> our state."""
         q = as_array(q, "q", (self.pin_model.nq,))
         v = as_array(v, "v", (self.pin_model.nv,))
+        if self.attitude_form == "so3":
+            return so3_dynamics.from_pinocchio(self, q, v)
         R = pin.Quaternion(q[3:7] / np.linalg.norm(q[3:7])).toRotationMatrix()
         eul = rot.euler_from_rotation(R)
         return np.concatenate([q[:3], eul, q[7:], R @ v[:3], np.linalg.solve(rot.rate_matrix(eul), v[3:6]), v[6:]])
@@ -172,8 +187,45 @@ class RobotModel:
         u = self.check_input(u)
         return self._f(x, u)
 
+    # ------------------------------------------------------------------ attitude
+    def rotation(self, x) -> np.ndarray:
+        """Body-to-world rotation matrix of state ``x``."""
+        att = self.check_state(x)[self.layout.attitude]
+        return so3_dynamics.rotation(self, att) if self.attitude_form == "so3" else rot.rotation(att)
+
+    def attitude_coordinates(self, R, near=None) -> np.ndarray:
+        """The state's attitude entries for rotation ``R``: ZYX Euler angles, or the rotation vector
+        about the chart centre (the branch nearest ``near`` if given)."""
+        R = as_array(R, "rotation", (3, 3))
+        if self.attitude_form == "euler":
+            return rot.euler_from_rotation(R)
+        phi = so3.log3(self.chart_centre.T @ R)
+        return phi if near is None else so3.nearest_rotation_vector(phi, as_array(near, "near", (3,)))
+
+    def set_chart_centre(self, R) -> None:
+        """so3 form: re-centre the chart (R = centre exp(phi)); states made before keep their meaning
+        only through :meth:`rotation` (convert them with :meth:`attitude_coordinates`)."""
+        if self.attitude_form != "so3":
+            raise InputError("attitude", self.attitude_form, "only the so3 form has a chart centre")
+        R = as_array(R, "chart_centre", (3, 3))
+        if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) <= 0:
+            raise InputError("chart_centre", R.tolist(), "must be a rotation matrix (orthonormal, det +1)")
+        self.chart_centre = R.copy()
+
+    def wrap_state(self, x: np.ndarray) -> np.ndarray:
+        """The same physical state with the rotation vector kept short (so3: its shadow once
+        |phi| > 1.5 pi, :func:`.so3.shadow`); the Euler state unchanged. The simulator calls this
+        after every control step."""
+        if self.attitude_form == "euler":
+            return x
+        x = x.copy()
+        x[self.layout.attitude] = so3.shadow(x[self.layout.attitude])
+        return x
+
     def _f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         # Hot path (plant, re-timing): scalar closed forms instead of small numpy calls.
+        if self.attitude_form == "so3":
+            return so3_dynamics.f(self, x, u)
         lay = self.layout
         roll, pitch, yaw = x[3], x[4], x[5]
         cr, sr, cp, sp, cy, sy = cos(roll), sin(roll), cos(pitch), sin(pitch), cos(yaw), sin(yaw)
@@ -203,6 +255,8 @@ class RobotModel:
         """Continuous Jacobians A = df/dx, B = df/du from pinocchio's analytical ABA derivatives."""
         x = self.check_state(x)
         u = self.check_input(u)
+        if self.attitude_form == "so3":
+            return so3_dynamics.jacobians(self, x, u)
         lay, nx, nv = self.layout, self.nx, self.layout.n_coords
         ia, il, iw = lay.attitude, lay.linear_velocity, lay.attitude_rate
         eul, pdot, euldot = x[ia], x[il], x[iw]

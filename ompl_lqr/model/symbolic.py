@@ -8,7 +8,9 @@ joint placements, joint axes, spatial inertias and gravity are read from ``pinoc
   gives ``tau = M(q) a + b(q, v)``; ``M`` is its exact Jacobian in ``a`` (RNEA is linear in ``a``),
 * a symbolic LDL' solve gives the free-flyer's body-frame acceleration and the joint accelerations,
 * the result is mapped to our state exactly as ``RobotModel._f`` does (see :mod:`.layout`):
-  ``p_ddot = R (a_lin + omega x v_lin)``, ``eta_ddot = E^-1 (alpha - E_dot eta_dot)``.
+  ``p_ddot = R (a_lin + omega x v_lin)``, ``eta_ddot = E^-1 (alpha - E_dot eta_dot)``; in the so3
+  attitude form (:mod:`.so3_dynamics`) ``R = C exp(phi)``, ``phi_dot = Jr(phi)^-1 omega``,
+  ``omega_dot = alpha`` (the chart centre C a constant of the functions).
 
 The end-effector payload (``RobotModel.set_payload``: a point mass at the end-effector frame offset,
 added to its parent joint's inertia) is a symbolic parameter of :attr:`SymbolicModel.f_payload`;
@@ -37,6 +39,7 @@ import pinocchio as pin
 from ..errors import InputError, ModelError
 from .discretize import rk4_step
 from .layout import StateLayout
+from . import so3
 from .rotations import rate_matrix, rotation
 
 _REVOLUTE = frozenset({"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"})
@@ -214,11 +217,14 @@ def ldl_solve(m, b):
 
 
 # ---------------------------------------------------------------------- the model
-def _dynamics(tree: KinematicTree, layout: StateLayout, x, u, payload):
+def _dynamics(tree: KinematicTree, layout: StateLayout, x, u, payload, chart_centre=None):
     """x_dot(x, u, payload) as an SX expression (the body of :attr:`SymbolicModel.f_payload`)."""
-    eul, euldot = x[layout.attitude], x[layout.attitude_rate]
-    rot, rate = rotation(eul), rate_matrix(eul)
-    v = ca.vertcat(rot.T @ x[layout.linear_velocity], rate @ euldot, x[layout.joint_rates])
+    att, att_rate = x[layout.attitude], x[layout.attitude_rate]
+    if layout.attitude_form == "so3":
+        rot, rate = ca.DM(chart_centre) @ so3.exp3(att), ca.DM.eye(3)
+    else:
+        rot, rate = rotation(att), rate_matrix(att)
+    v = ca.vertcat(rot.T @ x[layout.linear_velocity], rate @ att_rate, x[layout.joint_rates])
     inertias = [ca.sparsify(ca.DM(i)) for i in tree.inertias]
     inertias[tree.payload_body] = inertias[tree.payload_body] + payload * ca.sparsify(
         ca.DM(tree.payload_unit_inertia))
@@ -228,11 +234,12 @@ def _dynamics(tree: KinematicTree, layout: StateLayout, x, u, payload):
     bias = rnea(tree, inertias, rot, qj, v, ca.SX.zeros(layout.n_coords))
     a = ldl_solve(mass, u - bias)
     vlin, omega = v[:3], v[3:6]
-    rate_dot = ca.reshape(ca.jtimes(ca.vec(rate), eul, euldot), 3, 3)   # E_dot by AD, not by hand
-    return ca.vertcat(x[layout.rates],
-                      rot @ (a[:3] + ca.cross(omega, vlin)),
-                      ca.solve(rate, a[3:6] - rate_dot @ euldot),
-                      a[6:]), mass
+    p_ddot = rot @ (a[:3] + ca.cross(omega, vlin))
+    if layout.attitude_form == "so3":
+        return ca.vertcat(x[layout.linear_velocity], so3.chart_rate(att, omega), x[layout.joint_rates],
+                          p_ddot, a[3:6], a[6:]), mass
+    rate_dot = ca.reshape(ca.jtimes(ca.vec(rate), att, att_rate), 3, 3)   # E_dot by AD, not by hand
+    return ca.vertcat(x[layout.rates], p_ddot, ca.solve(rate, a[3:6] - rate_dot @ att_rate), a[6:]), mass
 
 
 class SymbolicModel:
@@ -245,12 +252,14 @@ class SymbolicModel:
     discrete step and its Jacobians, :meth:`compiled_rk4` both compiled to C.
     """
 
-    def __init__(self, tree: KinematicTree, *, payload: float = 0.0, name: str = "robot"):
+    def __init__(self, tree: KinematicTree, *, payload: float = 0.0, name: str = "robot",
+                 attitude_form: str = "euler", chart_centre=None):
         self.tree = tree
         self.name = name
-        self.layout = StateLayout(tree.n_joints)
+        self.layout = StateLayout(tree.n_joints, attitude_form)
+        self.chart_centre = np.eye(3) if chart_centre is None else np.asarray(chart_centre, dtype=float)
         x, u, m = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("payload")
-        xdot, mass = _dynamics(tree, self.layout, x, u, m)
+        xdot, mass = _dynamics(tree, self.layout, x, u, m, self.chart_centre)
         self.f_payload = ca.Function("f_payload", [x, u, m], [xdot], ["x", "u", "payload"], ["xdot"])
         self.mass_matrix_payload = ca.Function("mass_matrix_payload", [x, m], [mass], ["x", "payload"], ["M"])
         self._fix_payload(payload)
@@ -262,7 +271,8 @@ class SymbolicModel:
         tree = KinematicTree.from_pinocchio(robot.pin_model, payload_joint=frame.parentJoint,
                                             payload_offset=frame.placement.translation,
                                             payload=robot.payload, name=robot.name)
-        return cls(tree, payload=robot.payload, name=robot.name)
+        return cls(tree, payload=robot.payload, name=robot.name, attitude_form=robot.attitude_form,
+                   chart_centre=robot.chart_centre)
 
     def with_payload(self, mass: float) -> "SymbolicModel":
         """The same robot holding ``mass`` kg at the end-effector (as ``RobotModel.set_payload``);
