@@ -124,7 +124,9 @@ def inputs_for_motion(system, xs: np.ndarray, xdots: np.ndarray, tol: float = 1e
 
 def rest_to_rest_reference(system, start, goal, duration: float, dt: float = 0.05) -> Trajectory:
     """A smooth quintic move of every coordinate from ``start`` to ``goal`` (states of a
-    second-order system x = [coords, rates], at rest at both ends) with the inputs that realise it."""
+    second-order system x = [coords, rates], at rest at both ends) with the inputs that realise it.
+    A so3 robot's attitude follows the slerp (geodesic) between the two rotations with the same
+    quintic progress (a half turn: the way ``goal``'s rotation vector points)."""
     nq = system.nx // 2
     x0 = as_array(start, "start", (system.nx,))
     x1 = as_array(goal, "goal", (system.nx,))
@@ -139,9 +141,26 @@ def rest_to_rest_reference(system, start, goal, duration: float, dt: float = 0.0
     q = x0[:nq] + blend[:, None] * delta
     qd = dblend[:, None] * delta
     qdd = ddblend[:, None] * delta
-    xs = np.hstack([q, qd])
-    us = inputs_for_motion(system, xs, np.hstack([qd, qdd]))
+    xs, xdots = np.hstack([q, qd]), np.hstack([qd, qdd])
+    if getattr(getattr(system, "layout", None), "attitude_form", "euler") == "so3":
+        _slerp_attitude(system, x0, x1, (blend, dblend, ddblend), xs, xdots)
+    us = inputs_for_motion(system, xs, xdots)
     meta = {"kind": "retimed", "source": "rest_to_rest_reference"}
     if hasattr(system, "layout"):
         meta.update(state_names=system.layout.state_names(), input_names=system.layout.input_names())
     return Trajectory(t, xs, us, meta)
+
+
+def _slerp_attitude(robot, x0, x1, progress, xs, xdots) -> None:
+    """Overwrite the attitude rows of ``xs``/``xdots`` (so3 robot) by the slerp R0 -> R1 at
+    progress (s, s_dot, s_ddot): phi on the branch continuing from x0's, omega = s_dot w."""
+    from ..model import so3
+
+    lay = robot.layout
+    hint = so3.exp3(x0[lay.attitude]).T @ (x1[lay.attitude] - x0[lay.attitude])   # in R0's body frame
+    Rs, omega, omega_dot = so3.geodesic(robot.rotation(x0), robot.rotation(x1), *progress, hint=hint)
+    phi = x0[lay.attitude]
+    for k, R in enumerate(Rs):
+        phi = robot.attitude_coordinates(R, near=phi)
+        xs[k, lay.attitude], xs[k, lay.attitude_rate] = phi, omega[k]
+        xdots[k, lay.attitude], xdots[k, lay.attitude_rate] = so3.chart_rate(phi, omega[k]), omega_dot[k]

@@ -162,9 +162,12 @@ def nearest_rotation_vector(phi, near) -> np.ndarray:
     return min(cands, key=lambda p: float(np.linalg.norm(p - near)))
 
 
-def geodesic(R0, R1, s, s_dot, s_ddot):
+def geodesic(R0, R1, s, s_dot, s_ddot, hint=None):
     """Rest-to-rest slerp R(s) = R0 exp(s w), w = log3(R0' R1): rows of (R, omega, omega_dot) for
-    progress s(t) with its rates (the body rate of a slerp is s_dot w, constant in direction)."""
+    progress s(t) with its rates (the body rate of a slerp is s_dot w, constant in direction). A
+    half turn (|w| = pi, two shortest ways) turns the way of ``hint`` (a direction in R0's body frame)."""
     w = log3(np.asarray(R0).T @ np.asarray(R1))
+    if hint is not None and abs(np.linalg.norm(w) - pi) < 1e-6 and float(w @ np.asarray(hint)) < 0:
+        w = -w
     Rs = np.array([np.asarray(R0) @ pin.exp3(si * w) for si in np.atleast_1d(s)])
     return Rs, np.outer(s_dot, w), np.outer(s_ddot, w)
