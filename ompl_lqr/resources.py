@@ -32,6 +32,11 @@ def robot_file(name: str) -> Path:
     return data_dir() / "robots" / f"{name}.yaml"
 
 
+def manoeuvre_file(name: str) -> Path:
+    """A shipped attitude manoeuvre by name (without ``.yaml``; ``data/manoeuvres/``)."""
+    return data_dir() / "manoeuvres" / f"{name}.yaml"
+
+
 def scene_file(name: str) -> Path:
     """A shipped scene by name (without ``.yaml``)."""
     return data_dir() / "scenes" / f"{name}.yaml"
