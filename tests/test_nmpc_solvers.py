@@ -48,7 +48,8 @@ def test_backend_defaults_and_step_orders():
     s = SolverSettings()
     assert set(SOLVERS) == {"alpaqa", "alpaqa-plugin", "ipopt", "sqp", "rti", "rti-sqpmethod", "fatrop"}
     assert Ipopt(s).step_order("ss") == 2 and Ipopt(s).step_order("ms") == 1
-    assert all(make_backend(n, s).step_order("ms") == 1 for n in ("sqp", "rti", "rti-sqpmethod", "fatrop"))
+    assert all(make_backend(n, s).step_order("ms") == 1 for n in ("sqp", "rti", "rti-sqpmethod"))
+    assert make_backend("fatrop", s).step_order("ms") == 2     # exact Hessian: needs the second derivatives
     assert AlpaqaPlugin(s).step_order("ss") == 2
     assert SqpHpipm(SolverSettings(tol=3e-5)).tol == 3e-5
     fb = Panoc(SolverSettings(max_iter=7)).fallback_backend()

@@ -58,6 +58,8 @@ BAD = [
     ("goal too fast", ("goal", "velocity"), [0.5, 0, 0], "goal.velocity"),
     ("missing mesh file", ("obstacles", "meshes", 0), {"file": "missing.stl"}, "obstacles.meshes[0].file"),
     ("pitch bound", ("bounds", "attitude"), {"low": [-3, -1.6, -3], "high": [3, 1.0, 3]}, "bounds.attitude"),
+    ("non-unit quaternion", ("start", "attitude"), {"quaternion": [0, 0, 1, 1]}, "start.attitude"),
+    ("two attitude forms", ("goal", "attitude"), {"rpy": [0, 0, 0], "rotation_vector": [0, 0, 1]}, "goal.attitude"),
     ("inverted bounds", ("bounds", "position"), {"low": [1, 1, 1], "high": [0, 2, 2]}, "bounds.position"),
     ("unknown key", ("obstacles", "spheres"), [], "obstacles.spheres"),
     ("unknown robot", ("robot",), "r2d2", "robot"),
@@ -93,6 +95,18 @@ def test_valid_scene_and_defaults():
     assert low.shape == high.shape == x.shape == (12,) and np.all((low <= x) & (x <= high))
     full = scene.goal.state(StateLayout(2))
     np.testing.assert_array_equal(full[:3], [3, 3, 3])
+
+
+def test_pose_attitude_in_any_form_reads_as_roll_pitch_yaw():
+    rpy = [0.2, -0.7, 2.5]
+    from ompl_lqr.model.rotations import rotation
+    from scipy.spatial.transform import Rotation
+
+    R = rotation(np.array(rpy))
+    for form in ({"rpy": rpy}, {"quaternion": Rotation.from_matrix(R).as_quat().tolist()},
+                 {"rotation_vector": Rotation.from_matrix(R).as_rotvec().tolist()}):
+        scene = Scene.from_dict(with_change(("start", "attitude"), form))
+        assert np.allclose(scene.start.attitude, rpy, atol=1e-12)
 
 
 @pytest.mark.parametrize("name", shipped_scenes())

@@ -171,6 +171,11 @@ class _MultipleShooting:
 class Fatrop(_MultipleShooting, _Nlpsol):
     name, plugin, default_tol = "fatrop", "fatrop", 1e-6
 
+    def step_order(self, formulation: str) -> int:
+        # fatrop builds the exact Lagrangian Hessian (CasADi's interface takes no hess_lag): a
+        # compiled step with first derivatives only made its set-up fail on the robot
+        return 2
+
     def options(self, nlp: Nlp) -> dict:
         return {**_QUIET, "structure_detection": "auto", "debug": False,
                 "equality": [bool(e) for e in (nlp.lbg == nlp.ubg)],

@@ -29,6 +29,20 @@ Magnitudes = Annotated[PositiveVec3, BeforeValidator(lambda v: (v,) * 3 if isins
 HALF_PI = float(np.pi / 2)
 
 
+def _as_rpy(value):
+    """A pose attitude in any :class:`~.attitude_input.AttitudeSpec` form -> ZYX roll/pitch/yaw
+    (the Euler planners' coordinates; a plain 3-list already is)."""
+    if isinstance(value, dict):
+        from ..model.rotations import euler_from_rotation
+        from .attitude_input import AttitudeSpec
+
+        return tuple(float(a) for a in euler_from_rotation(AttitudeSpec.model_validate(value).rotation()))
+    return value
+
+
+AttitudeRpy = Annotated[Vec3, BeforeValidator(_as_rpy)]
+
+
 class Box(Spec):
     """An axis-aligned box ``low <= v <= high`` (element-wise)."""
 
@@ -82,10 +96,12 @@ class Bounds(Spec):
 
 
 class Pose(Spec):
-    """A base state: position [m], ZYX roll/pitch/yaw [rad], world velocity, Euler rates, arm joints."""
+    """A base state: position [m], attitude (ZYX roll/pitch/yaw [rad] as a 3-list, or a mapping
+    ``{rpy | quaternion | rotation_vector: ...}``, :mod:`.attitude_input`; stored as roll/pitch/yaw),
+    world velocity, Euler rates, arm joints."""
 
     position: Vec3
-    attitude: Vec3 = (0.0, 0.0, 0.0)
+    attitude: AttitudeRpy = (0.0, 0.0, 0.0)
     velocity: Vec3 = (0.0, 0.0, 0.0)
     attitude_rate: Vec3 = (0.0, 0.0, 0.0)
     joints: tuple[Finite, ...] | None = None
