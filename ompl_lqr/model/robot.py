@@ -244,7 +244,7 @@ class RobotModel:
         tp = sp / cp
         xdot = np.empty(self.nx)
         xdot[lay.coords] = x[lay.rates]
-        xdot[lay.linear_velocity] = R @ (a[:3] + _cross(omega, vlin))
+        xdot[lay.linear_velocity] = R @ (a[:3] + so3.cross(omega, vlin))
         xdot[lay.attitude_rate] = (alpha[0] + sr * tp * alpha[1] + cr * tp * alpha[2],
                                    cr * alpha[1] - sr * alpha[2],
                                    (sr * alpha[1] + cr * alpha[2]) / cp)
@@ -347,10 +347,6 @@ def _check_structure(model: pin.Model, name: str) -> None:
         if model.joints[j].nq != 1 or model.joints[j].nv != 1:
             raise ModelError(f"{name}: joint {model.names[j]!r} is not a 1-DOF joint "
                              f"({model.joints[j].shortname()}); only revolute/prismatic arms are supported")
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _quaternion_xyzw(cr, sr, cp, sp, cy, sy) -> np.ndarray:

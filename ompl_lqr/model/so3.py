@@ -60,6 +60,11 @@ def _series(t2):
     return a, b, c, c1
 
 
+def cross(a, b) -> np.ndarray:
+    """a x b of two numpy 3-vectors (scalar arithmetic: several times faster than np.cross)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def skew(v):
     """[v]x: skew(v) @ w = v x w (numpy or CasADi)."""
     if _is_casadi(v):
@@ -128,8 +133,11 @@ def chart_rate(phi, omega):
         pxw = ca.cross(phi, omega)
         return omega + 0.5 * pxw + c * ca.cross(phi, pxw)
     _, _, _, c, _ = _ratios(phi)
-    pxw = np.cross(phi, omega)
-    return omega + 0.5 * pxw + c * np.cross(phi, pxw)
+    p0, p1, p2 = (float(v) for v in phi)
+    w0, w1, w2 = (float(v) for v in omega)
+    a0, a1, a2 = p1 * w2 - p2 * w1, p2 * w0 - p0 * w2, p0 * w1 - p1 * w0      # phi x omega (scalar: np.cross is slow)
+    return np.array([w0 + 0.5 * a0 + c * (p1 * a2 - p2 * a1), w1 + 0.5 * a1 + c * (p2 * a0 - p0 * a2),
+                     w2 + 0.5 * a2 + c * (p0 * a1 - p1 * a0)])
 
 
 def chart_rate_jacobian(phi, omega) -> np.ndarray:

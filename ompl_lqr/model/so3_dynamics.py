@@ -49,7 +49,7 @@ def f(robot, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     xdot[lay.position] = x[lay.linear_velocity]
     xdot[lay.attitude] = so3.chart_rate(phi, omega)
     xdot[lay.joints] = x[lay.joint_rates]
-    xdot[lay.linear_velocity] = R @ (a[:3] + np.cross(omega, vlin))
+    xdot[lay.linear_velocity] = R @ (a[:3] + so3.cross(omega, vlin))
     xdot[lay.attitude_rate] = a[3:6]
     xdot[lay.joint_rates] = a[6:]
     return xdot
@@ -88,7 +88,7 @@ def jacobians(robot, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarr
     A[ia, ia] = so3.chart_rate_jacobian(phi, omega)
     A[ia, iw] = so3.right_jacobian_inverse(phi)
 
-    acc = a[:3] + np.cross(omega, vlin)
+    acc = a[:3] + so3.cross(omega, vlin)
     dacc_dx = da_dx[0:3] + so3.skew(omega) @ dv_dx[0:3] - so3.skew(vlin) @ dv_dx[3:6]
     A[il] = R @ dacc_dx
     A[il, ia] -= R @ so3.skew(acc) @ Jr          # d(R exp(d) acc) = -R [acc]x d
