@@ -21,6 +21,7 @@ from ..validation import as_array
 from ..errors import InputError, ModelError
 from . import rotations as rot
 from . import so3, so3_dynamics
+from .aba_chain import chained_aba_derivatives
 from .description import RobotDescription, check_collision_radius
 from .inertia_checks import check_bodies, check_urdf_links
 from .layout import StateLayout
@@ -279,11 +280,7 @@ class RobotModel:
         dv_dx[3:6, iw] = E
         dv_dx[6:, lay.joint_rates] = np.eye(self.n_joints)
 
-        da_dq, da_dv, da_dtau = pin.computeABADerivatives(self.pin_model, self.data, q, v, u)
-        a = self.data.ddq.copy()
-        da_dx = da_dq @ dq_dx + da_dv @ dv_dx
-        da_du = np.array(da_dtau)
-        da_du = np.triu(da_du) + np.triu(da_du, 1).T  # pinocchio fills the upper triangle of M^-1
+        a, da_dx, da_du = chained_aba_derivatives(self, q, v, u, dq_dx, dv_dx)
 
         A = np.zeros((nx, nx))
         B = np.zeros((nx, self.nu))

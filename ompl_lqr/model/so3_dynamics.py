@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import so3
+from .aba_chain import chained_aba_derivatives
 
 
 def rotation(robot, phi) -> np.ndarray:
@@ -75,11 +76,7 @@ def jacobians(robot, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarr
     dv_dx[3:6, iw] = np.eye(3)
     dv_dx[6:, lay.joint_rates] = np.eye(robot.n_joints)
 
-    da_dq, da_dv, da_dtau = pin.computeABADerivatives(robot.pin_model, robot.data, q, v, u)
-    a = robot.data.ddq.copy()
-    da_dx = da_dq @ dq_dx + da_dv @ dv_dx
-    da_du = np.array(da_dtau)
-    da_du = np.triu(da_du) + np.triu(da_du, 1).T  # pinocchio fills the upper triangle of M^-1
+    a, da_dx, da_du = chained_aba_derivatives(robot, q, v, u, dq_dx, dv_dx)
 
     A = np.zeros((nx, nx))
     B = np.zeros((nx, robot.nu))
