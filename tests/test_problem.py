@@ -257,3 +257,47 @@ def test_bad_iteration_budget_is_a_typed_error(bad):
 def test_bad_time_budget_is_a_typed_error(bad):
     with pytest.raises(InputError, match="time"):
         problem().solve("lqr_rrtstar", time=bad)
+
+
+FLIP_SCENE = {"name": "flip", "bounds": {"position": {"low": [-1, -1, -1], "high": [2, 1, 1]}},
+              "start": {"position": [0, 0, 0]},
+              "goal": {"position": [1.0, 0, 0], "tolerance": 0.05,
+                       "attitude": {"rotation_vector": [0, math.pi, 0]}},
+              "obstacles": {"ellipsoids": [{"name": "rock", "center": [0.5, 0.6, 0.0], "semi_axes": [0.1] * 3}]}}
+
+
+def test_so3_problem_centres_the_chart_half_way_and_converts_the_scene():
+    from ompl_lqr.model import RobotModel
+    from ompl_lqr.scene import Scene
+
+    robot = RobotModel.load("astrobee_arm", attitude="so3")
+    problem = PlanningProblem.from_scene(Scene.from_dict(FLIP_SCENE), robot)
+    start, goal = problem.space.embed(problem.start), problem.space.embed(problem.goal)
+    assert np.allclose(robot.rotation(start), np.eye(3), atol=1e-12)
+    assert np.allclose(robot.rotation(goal), np.diag([-1.0, 1.0, -1.0]), atol=1e-12)
+    assert np.isclose(np.linalg.norm(problem.start[3:6]), math.pi / 2)          # half a flip each side
+    assert np.allclose(problem.space.low[3:6], -math.pi) and problem.space.attitude_form == "so3"
+
+
+def test_a_planned_180_degree_flip_is_flown():
+    """LQR-RRT* (guided) plans the flip while moving 1 m past a rock, the post-processing re-times
+    it on the so3 robot, and the LTV-MPC flies it to the flipped pose."""
+    from ompl_lqr.control import make_controller
+    from ompl_lqr.control.simulator import simulate
+    from ompl_lqr.model import RobotModel
+    from ompl_lqr.planning.postprocess import postprocess
+    from ompl_lqr.scene import Scene
+
+    robot = RobotModel.load("astrobee_arm", attitude="so3")
+    problem = PlanningProblem.from_scene(Scene.from_dict(FLIP_SCENE), robot)
+    result = problem.solve("lqr_rrtstar_guided", time=120.0, iterations=300, seed=0, stop_on_first=True)
+    assert result.exact
+    out = postprocess(problem, result.states, rng=np.random.default_rng(0))
+    assert out.costs["flown_status"] == "reached"
+    ref = out.retiming.trajectory
+    log = simulate(robot, make_controller("ltv-mpc", robot, dt=0.1, keepouts=problem.checker.keepouts.ellipsoids),
+                   ref, duration=ref.duration + 5.0, keepouts=problem.checker.keepouts.ellipsoids)
+    R = robot.rotation(log.x[-1])
+    assert np.allclose(R, np.diag([-1.0, 1.0, -1.0]), atol=0.01)
+    assert np.linalg.norm(log.x[-1][:3] - [1.0, 0.0, 0.0]) < 0.06
+    assert log.summary()["keepout_violated_steps"] == 0

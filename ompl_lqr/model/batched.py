@@ -8,7 +8,8 @@ it needs ``f_batch(X (m, n), U (m, nu)) -> (m, n)``. :func:`batched_dynamics` gi
   arm locked the robot is one rigid body, whose 6x6 spatial inertia M (pinocchio's CRBA of the
   reduced free-flyer model, ``pin.buildReducedModel``) is constant in the body frame, so
   a = M^-1 (F - v x* M v) batches over any number of states. The state is the paper's 12 base states
-  [p, ZYX Euler, p_dot, Euler rates]; the input the body force and torque.
+  [p, ZYX Euler, p_dot, Euler rates], or for a so3 robot [p, phi, p_dot, omega] (rotation vector
+  about the robot's chart centre, body angular velocity); the input the body force and torque.
 * :class:`AffineBatch`: a system whose f is affine (x_dot = A x + B u + c), e.g. the double
   integrator; detected by :func:`batched_dynamics`.
 * :class:`LoopBatch`: any other system, one ``f`` call per row (correct, slow).
@@ -19,6 +20,7 @@ import math
 
 import numpy as np
 
+from . import so3
 from .rotations import rotation_entries
 from .state_map import StateMap
 
@@ -109,16 +111,23 @@ class LockedArmBase:
         self.Minv = np.linalg.inv(self.M)
         self.joints = np.array(q[7:])
         self._lists = (self.M.tolist(), self.Minv.tolist())   # indexed [i][j] per component
+        self.so3 = robot.layout.attitude_form == "so3"
+        self.chart_centre = robot.chart_centre.tolist() if self.so3 else None
 
     def f_batch(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
         # Written per component on (m,) columns: numpy's cross/einsum/solve cost more than the
         # arithmetic at these sizes.
         X = np.asarray(X, float)
         U = np.asarray(U, float)
-        rates = self._rates(tuple(X[:, i] for i in range(12)), tuple(U[:, i] for i in range(6)),
-                            np.cos, np.sin, *self._lists)
+        xs, us = tuple(X[:, i] for i in range(12)), tuple(U[:, i] for i in range(6))
         out = np.empty_like(X)
         out[:, 0:6] = X[:, 6:12]
+        if self.so3:
+            rates = self._rates_so3(xs, us, self.chart_centre, *self._lists)
+            for i, r in enumerate(so3.chart_rate_entries(xs[3:6], xs[9:12])):
+                out[:, 3 + i] = r
+        else:
+            rates = self._rates(xs, us, np.cos, np.sin, *self._lists)
         for i, r in enumerate(rates):
             out[:, 6 + i] = r
         return out
@@ -128,6 +137,9 @@ class LockedArmBase:
         time, where numpy's per-call cost would dominate)."""
         xs = [float(v) for v in np.asarray(x, float).reshape(12)]
         us = [float(v) for v in np.asarray(u, float).reshape(6)]
+        if self.so3:
+            coords = xs[6:9] + [float(r) for r in so3.chart_rate_entries(xs[3:6], xs[9:12])]
+            return np.array(coords + [float(r) for r in self._rates_so3(xs, us, self.chart_centre, *self._lists)])
         return np.array(xs[6:] + list(self._rates(xs, us, math.cos, math.sin, *self._lists)))
 
     @staticmethod
@@ -142,14 +154,7 @@ class LockedArmBase:
         rd, ptd, yd = x[9], x[10], x[11]
         vl = tuple(R[0][i] * pd[0] + R[1][i] * pd[1] + R[2][i] * pd[2] for i in range(3))  # R' p_dot
         w = (rd - sp * yd, cr * ptd + sr * cp * yd, -sr * ptd + cr * cp * yd)             # E eta_dot
-        v = vl + w
-        h = tuple(sum(M[i][j] * v[j] for j in range(6) if M[i][j] != 0.0) for i in range(6))
-        hl, ha = h[:3], h[3:]
-        wxhl, vxhl, wxha = _cross(w, hl), _cross(vl, hl), _cross(w, ha)
-        rhs = [u[i] - wxhl[i] for i in range(3)] + [u[3 + i] - vxhl[i] - wxha[i] for i in range(3)]
-        a = tuple(sum(Minv[i][j] * rhs[j] for j in range(6)) for i in range(6))
-        wxv = _cross(w, vl)
-        acc = tuple(a[i] + wxv[i] for i in range(3))
+        acc, a = _body_acceleration(vl, w, u, M, Minv)
         # E_dot eta_dot (E_dot = dE/droll roll_dot + dE/dpitch pitch_dot)
         e0 = -cp * ptd * yd
         e1 = rd * (-sr * ptd + cr * cp * yd) - ptd * sr * sp * yd
@@ -162,6 +167,19 @@ class LockedArmBase:
                 b0 + sr * tp * b1 + cr * tp * b2,          # E^-1 in closed form
                 cr * b1 - sr * b2,
                 (sr * b1 + cr * b2) / cp)
+
+    @staticmethod
+    def _rates_so3(x, u, C, M, Minv) -> tuple:
+        """The so3 form's 6 second-order rates (p_ddot, omega_dot); R = C exp(phi)."""
+        E = so3.exp3_entries(x[3], x[4], x[5])
+        R = tuple(tuple(C[i][0] * E[0][j] + C[i][1] * E[1][j] + C[i][2] * E[2][j] for j in range(3))
+                  for i in range(3))
+        pd = (x[6], x[7], x[8])
+        vl = tuple(R[0][i] * pd[0] + R[1][i] * pd[1] + R[2][i] * pd[2] for i in range(3))  # R' p_dot
+        acc, a = _body_acceleration(vl, (x[9], x[10], x[11]), u, M, Minv)
+        return (R[0][0] * acc[0] + R[0][1] * acc[1] + R[0][2] * acc[2],
+                R[1][0] * acc[0] + R[1][1] * acc[1] + R[1][2] * acc[2],
+                R[2][0] * acc[0] + R[2][1] * acc[1] + R[2][2] * acc[2], a[3], a[4], a[5])
 
     def jacobians(self, x, u, eps: float = 1e-6):
         """Central differences, all 2 (n + m) perturbations in one batched call."""
@@ -188,6 +206,19 @@ def batched_fd_jacobians(f_batch, x: np.ndarray, u: np.ndarray, eps: float = 1e-
 
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _body_acceleration(vl, w, u, M, Minv) -> tuple[tuple, tuple]:
+    """The rigid body's (a_lin + w x v_lin, a) for body velocity (vl, w) and body wrench u:
+    a = M^-1 (u - v x* M v) (components: rows or floats alike)."""
+    v = tuple(vl) + tuple(w)
+    h = tuple(sum(M[i][j] * v[j] for j in range(6) if M[i][j] != 0.0) for i in range(6))
+    hl, ha = h[:3], h[3:]
+    wxhl, vxhl, wxha = _cross(w, hl), _cross(vl, hl), _cross(w, ha)
+    rhs = [u[i] - wxhl[i] for i in range(3)] + [u[3 + i] - vxhl[i] - wxha[i] for i in range(3)]
+    a = tuple(sum(Minv[i][j] * rhs[j] for j in range(6)) for i in range(6))
+    wxv = _cross(w, vl)
+    return tuple(a[i] + wxv[i] for i in range(3)), a
 
 
 def batched_dynamics(system, *, check_affine: bool = True, rng_seed: int = 0):

@@ -213,6 +213,18 @@ class RobotModel:
             raise InputError("chart_centre", R.tolist(), "must be a rotation matrix (orthonormal, det +1)")
         self.chart_centre = R.copy()
 
+    def state_from_euler(self, x, field: str = "x") -> np.ndarray:
+        """A state written in the Euler layout (ZYX angles, Euler rates: a scene's) in this robot's
+        form (so3: the rotation vector about the chart centre and the body angular velocity)."""
+        x = self.check_state(x, field).copy()
+        if self.attitude_form == "euler":
+            return x
+        lay = self.layout
+        eta = x[lay.attitude].copy()
+        x[lay.attitude] = self.attitude_coordinates(rot.rotation(eta))
+        x[lay.attitude_rate] = rot.rate_matrix(eta) @ x[lay.attitude_rate]
+        return x
+
     def wrap_state(self, x: np.ndarray) -> np.ndarray:
         """The same physical state with the rotation vector kept short (so3: its shadow once
         |phi| > 1.5 pi, :func:`.so3.shadow`); the Euler state unchanged. The simulator calls this

@@ -179,3 +179,29 @@ def geodesic(R0, R1, s, s_dot, s_ddot, hint=None):
         w = -w
     Rs = np.array([np.asarray(R0) @ pin.exp3(si * w) for si in np.atleast_1d(s)])
     return Rs, np.outer(s_dot, w), np.outer(s_ddot, w)
+
+
+def exp3_entries(p0, p1, p2):
+    """Rows of exp([phi]x) from the components (numpy arrays of rows or floats alike: the batched
+    planner model's form)."""
+    t2 = p0 * p0 + p1 * p1 + p2 * p2
+    small = t2 < SERIES_BELOW**2
+    t = np.sqrt(np.maximum(t2, SERIES_BELOW**2))
+    sa, sb, _, _ = _series(t2)
+    a = np.where(small, sa, np.sin(t) / t)
+    b = np.where(small, sb, (1 - np.cos(t)) / np.maximum(t2, SERIES_BELOW**2))
+    return ((1 - b * (p1 * p1 + p2 * p2), -a * p2 + b * p0 * p1, a * p1 + b * p0 * p2),
+            (a * p2 + b * p0 * p1, 1 - b * (p0 * p0 + p2 * p2), -a * p0 + b * p1 * p2),
+            (-a * p1 + b * p0 * p2, a * p0 + b * p1 * p2, 1 - b * (p0 * p0 + p1 * p1)))
+
+
+def chart_rate_entries(p, w):
+    """Jr(phi)^-1 omega from the components (tuples of arrays of rows or floats alike)."""
+    t2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+    t = np.sqrt(np.maximum(t2, SERIES_BELOW**2))
+    c_exact, _ = _c_exact(t, np.tan, np.maximum(t2, SERIES_BELOW**2))
+    c = np.where(t2 < SERIES_BELOW**2, _series(t2)[2], c_exact)
+    a = (p[1] * w[2] - p[2] * w[1], p[2] * w[0] - p[0] * w[2], p[0] * w[1] - p[1] * w[0])
+    return (w[0] + 0.5 * a[0] + c * (p[1] * a[2] - p[2] * a[1]),
+            w[1] + 0.5 * a[1] + c * (p[2] * a[0] - p[0] * a[2]),
+            w[2] + 0.5 * a[2] + c * (p[0] * a[1] - p[1] * a[0]))

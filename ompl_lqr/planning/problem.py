@@ -157,8 +157,39 @@ class PlanningProblem:
 
         robot = RobotModel.load(scene.robot) if robot is None else robot
         lay = robot.layout
+        if robot.attitude_form == "so3":
+            return cls._from_scene_so3(scene, robot, planned, goal_tolerance, goal_metric, start, start_time,
+                                       **space_settings)
         x_start, x_goal = start_state(scene.start.state(lay), start, lay), scene.goal.state(lay)
+        return cls._from_states(scene, robot, x_start, x_goal, scene.bounds.base_box(), planned, goal_tolerance,
+                                goal_metric, start_time, **space_settings)
+
+    @classmethod
+    def _from_scene_so3(cls, scene, robot, planned, goal_tolerance, goal_metric, start, start_time,
+                        **space_settings) -> "PlanningProblem":
+        """A so3 robot: the chart is re-centred half-way between the scene's start and goal
+        attitudes (on the robot: the controllers that fly the plan share it), the scene's Euler
+        start/goal converted, the attitude bounded by |phi_i| <= pi in that chart."""
+        from ..model import so3
+        from ..model.rotations import rotation
+
+        lay = robot.layout
+        R0, R1 = rotation(np.array(scene.start.attitude)), rotation(np.array(scene.goal.attitude))
+        robot.set_chart_centre(so3.geodesic(R0, R1, [0.5], [0.0], [0.0])[0][0])
+        x_start = robot.state_from_euler(scene.start.state(lay), "start")
+        if start is not None:
+            x_start = start_state(x_start, start, lay)
+        x_goal = robot.state_from_euler(scene.goal.state(lay), "goal")
         low, high = scene.bounds.base_box()
+        low[3:6], high[3:6] = -np.pi, np.pi
+        return cls._from_states(scene, robot, x_start, x_goal, (low, high), planned, goal_tolerance, goal_metric,
+                                start_time, **space_settings)
+
+    @classmethod
+    def _from_states(cls, scene, robot, x_start, x_goal, box, planned, goal_tolerance, goal_metric, start_time,
+                     **space_settings) -> "PlanningProblem":
+        lay = robot.layout
+        low, high = box
         if planned == "all":
             full_low, full_high = np.empty(lay.nx), np.empty(lay.nx)
             full_low[lay.base_states], full_high[lay.base_states] = low, high

@@ -73,6 +73,7 @@ class LQRSpace:
         if np.any(self.high <= self.low):
             raise InputError("bounds", (self.low.tolist(), self.high.tolist()), "every high must exceed its low")
         self.attitude_indices, self.rate_indices = self._attitude_and_rates(system)
+        self.attitude_form = getattr(getattr(system, "layout", None), "attitude_form", "euler")
         self.goal_point = None
         self._configure(**{**parameters.defaults("space"), **settings})
         self.u_low, self.u_high = self._input_limits(system, u_limits)

@@ -74,10 +74,10 @@ def divergence_limit(space) -> float:
 
 def diverging(space, X: np.ndarray) -> np.ndarray:
     """(m,) rows of X that are non-finite, beyond :func:`divergence_limit`, or (robots) within
-    0.1 rad of pitch = +-pi/2 where the ZYX Euler rates blow up."""
+    0.1 rad of pitch = +-pi/2 where the ZYX Euler rates blow up (not for a so3 robot)."""
     X = np.atleast_2d(X)
     bad = ~(np.abs(X).max(axis=1) <= divergence_limit(space))    # NaN-safe
-    if space.attitude_indices.size == 3:
+    if space.attitude_indices.size == 3 and space.attitude_form == "euler":   # so3: no singularity
         bad |= ~(np.abs(X[:, space.attitude_indices[1]]) <= 0.5 * np.pi - 0.1)
     return bad
 
