@@ -277,6 +277,10 @@ def test_so3_problem_centres_the_chart_half_way_and_converts_the_scene():
     assert np.allclose(robot.rotation(goal), np.diag([-1.0, 1.0, -1.0]), atol=1e-12)
     assert np.isclose(np.linalg.norm(problem.start[3:6]), math.pi / 2)          # half a flip each side
     assert np.allclose(problem.space.low[3:6], -math.pi) and problem.space.attitude_form == "so3"
+    with pytest.raises(InputError, match="so3"):
+        PlanningProblem.from_scene(Scene.from_dict({**FLIP_SCENE, "attitude_form": "so3"}),
+                                   RobotModel.load("astrobee_arm"))
+    assert PlanningProblem.from_scene(Scene.from_dict({**FLIP_SCENE, "attitude_form": "so3"})).space.attitude_form == "so3"
 
 
 def test_a_planned_180_degree_flip_is_flown():

@@ -90,6 +90,7 @@ def _bad(doc, path, value):
     (("controller", "dt"), 0.0, "controller.dt", "0.0"),
     (("printer", "size"), "big", "printer.size", "big"),
     (("start", "position"), [0.0, 0.0], "start.position", "[0.0, 0.0]"),
+    (("bounds", "attitude"), {"low": [-3, -1.6, -3], "high": [3, 1.0, 3]}, "bounds.attitude", "pitch"),
 ])
 def test_schema_errors_name_the_field_and_value(doc, path, value, field, shown):
     with pytest.raises(SceneError) as err:

@@ -109,6 +109,18 @@ def test_pose_attitude_in_any_form_reads_as_roll_pitch_yaw():
         assert np.allclose(scene.start.attitude, rpy, atol=1e-12)
 
 
+def test_so3_scenes_take_any_pitch():
+    """attitude_form: so3 lifts the Euler form's pitch limits: bounds beyond pi/2 and a goal with the
+    arm straight up (pitch = pi/2) load; the same scene in the Euler form names bounds.attitude."""
+    doc = with_change(("bounds", "attitude"), {"low": [-4, -4, -4], "high": [4, 4, 4]})
+    doc["goal"]["attitude"] = {"rpy": [0.0, np.pi / 2, 0.0]}
+    scene = Scene.from_dict({**doc, "attitude_form": "so3"})
+    assert np.isclose(scene.goal.attitude[1], np.pi / 2)
+    with pytest.raises(SceneError) as info:
+        Scene.from_dict(doc)
+    assert info.value.field == "bounds.attitude"
+
+
 @pytest.mark.parametrize("name", shipped_scenes())
 def test_shipped_scene_loads_with_free_endpoints(name):
     """Start and goal clear (where moving keep-outs are at t = 0; the goal also for good once every

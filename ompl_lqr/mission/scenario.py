@@ -198,6 +198,7 @@ class Scenario(FileHeader):
             scenario = cls.model_validate(doc)
         except ValidationError as exc:
             raise validation_error(exc, source) from None
+        scenario.bounds.check_pitch_regular()       # the mission plans and flies the Euler form
         check_scenario(scenario, source)
         return scenario
 

@@ -152,10 +152,16 @@ class PlanningProblem:
         (``robot.nx``), a planned base state (12: position, attitude, velocity, rates; the arm at the
         scene's start joints) or a scene ``Pose``; ``start_time``: when the robot is there [s]
         (moving keep-outs are where their schedules put them then); ``space_settings``: the
-        LQRSpace's (dt, steer_steps, Q, R, ...; defaults in :data:`~.parameters.PARAMETERS`)."""
+        LQRSpace's (dt, steer_steps, Q, R, ...; defaults in :data:`~.parameters.PARAMETERS`).
+        A so3 robot (the default for a scene with ``attitude_form: so3``) gets its chart re-centred
+        half-way between the scene's start and goal attitudes (a full ``start`` state is read in
+        that chart)."""
         from ..model import RobotModel
 
-        robot = RobotModel.load(scene.robot) if robot is None else robot
+        robot = RobotModel.load(scene.robot, attitude=scene.attitude_form) if robot is None else robot
+        if scene.attitude_form == "so3" and robot.attitude_form == "euler":
+            raise InputError("robot", robot.name, "the scene is attitude_form: so3 (any pitch): load the robot "
+                             "with RobotModel.load(name, attitude='so3')")
         lay = robot.layout
         if robot.attitude_form == "so3":
             return cls._from_scene_so3(scene, robot, planned, goal_tolerance, goal_metric, start, start_time,

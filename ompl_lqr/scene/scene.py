@@ -8,7 +8,7 @@ in the file (``obstacles.ellipsoids[3].P``).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
@@ -73,13 +73,14 @@ class Bounds(Spec):
     velocity: Magnitudes = (0.2,) * 3
     attitude_rate: Magnitudes = (0.1745,) * 3
 
-    @field_validator("attitude")
-    @classmethod
-    def _pitch_regular(cls, box: Box) -> Box:
-        # ZYX Euler angles are singular at pitch = +-pi/2 (ompl_lqr.model.rotations)
+    def check_pitch_regular(self) -> None:
+        """ZYX Euler angles are singular at pitch = +-pi/2 (ompl_lqr.model.rotations): an Euler
+        scene's pitch bounds lie strictly inside."""
+        box = self.attitude
         if box.low[1] <= -HALF_PI or box.high[1] >= HALF_PI:
-            raise ValueError(f"pitch bounds must lie strictly inside (-pi/2, pi/2) (got [{box.low[1]}, {box.high[1]}])")
-        return box
+            raise SceneError("bounds.attitude", {"low": list(box.low), "high": list(box.high)},
+                             f"pitch bounds must lie strictly inside (-pi/2, pi/2) (got [{box.low[1]}, {box.high[1]}]); "
+                             "attitude_form: so3 lifts this")
 
     @property
     def velocity_box(self) -> Box:
@@ -217,6 +218,7 @@ class Scene(FileHeader):
     :meth:`load` (a shipped name or a YAML path), :meth:`from_yaml` or :meth:`from_dict`; these also
     check that start and goal are inside the bounds and clear of every keep-out."""
 
+    attitude_form: Literal["euler", "so3"] = "euler"   # so3: any attitude (bounds.attitude not used)
     bounds: Bounds
     start: Pose
     goal: Goal
@@ -236,6 +238,8 @@ class Scene(FileHeader):
         except ValidationError as exc:
             raise validation_error(exc, source) from None
         scene._base_dir = Path(base_dir)
+        if scene.attitude_form == "euler":
+            scene.bounds.check_pitch_regular()
         scene._keepouts = scene._build_keepouts()
         scene._check_endpoints()
         return scene
@@ -291,9 +295,11 @@ class Scene(FileHeader):
     def _check_endpoints(self) -> None:
         horizon = self.keepouts.ellipsoids.end_time()
         for label, pose, times in (("start", self.start, (0.0,)), ("goal", self.goal, (0.0, horizon))):
-            for group, box in (("position", self.bounds.position), ("attitude", self.bounds.attitude),
-                               ("velocity", self.bounds.velocity_box),
-                               ("attitude_rate", self.bounds.attitude_rate_box)):
+            groups = (("position", self.bounds.position), ("attitude", self.bounds.attitude),
+                      ("velocity", self.bounds.velocity_box), ("attitude_rate", self.bounds.attitude_rate_box))
+            for group, box in groups:
+                if group == "attitude" and self.attitude_form == "so3":
+                    continue      # any rotation: the so3 planner bounds its chart instead
                 value = getattr(pose, group)
                 if not box.contains(value):
                     raise SceneError(f"{label}.{group}", value,
