@@ -164,3 +164,26 @@ def test_simulated_tumble_wraps_the_rotation_vector_and_stays_exact(so3_robot):
     expected = _quaternion_reference(so3_robot, x0, np.zeros(so3_robot.nu), 14.0)
     assert np.allclose(so3_robot.rotation(log.x[-1]), so3_robot.rotation(expected), atol=1e-8)
     assert np.allclose(log.x[-1][so3_robot.layout.rates], expected[so3_robot.layout.rates], atol=1e-8)
+
+
+def test_a_controller_recovers_across_a_shadow_switch(so3_robot):
+    """Start at |phi| = 1.499 pi tumbling outward (10 deg/s): the plant switches to the shadow within
+    a step; the LTV-MPC still sees its error on the reference's branch and holds the start pose."""
+    from ompl_lqr.control import make_controller
+
+    axis = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
+    hover = so3_robot.hover_state(attitude=1.499 * np.pi * axis)
+    x0 = hover.copy()
+    x0[so3_robot.layout.attitude_rate] = np.deg2rad(10.0) * axis
+    t = np.arange(0.0, 20.05, 0.1)
+    ref = Trajectory(t, np.repeat(hover[None], t.size, 0), np.zeros((t.size, so3_robot.nu)), {"kind": "retimed"})
+    log = simulate(so3_robot, make_controller("ltv-mpc", so3_robot, dt=0.1), ref, x0=x0)
+    lengths = np.linalg.norm(log.x[:, so3_robot.layout.attitude], axis=1)
+    assert lengths.min() < np.pi                                         # it did switch to the shadow
+    errors = [np.linalg.norm(pin.log3(so3_robot.rotation(hover).T @ so3_robot.rotation(x))) for x in log.x]
+    assert errors[-1] < 1e-3
+    # no unwinding: without the branch alignment the controller saw a ~2 pi error and spun the robot
+    # a full turn round at saturated torque (3.7 rad/s, 3.08 rad off on the way)
+    assert max(errors) < 0.05
+    assert np.linalg.norm(log.x[:, so3_robot.layout.attitude_rate], axis=1).max() <= np.deg2rad(10.0) + 1e-9
+    assert np.linalg.norm(log.x[-1][so3_robot.layout.attitude_rate]) < 1e-3

@@ -3,7 +3,8 @@
 The plant is any System (the pinocchio :class:`~ompl_lqr.model.robot.RobotModel` for the robot),
 integrated with ``substeps`` RK4 steps per controller step (finer than the controller's model; the
 so3 robot's RK4 runs in its exponential chart, R = C exp(phi) stays a rotation, and its
-``wrap_state`` swaps in the shadow rotation vector after a step that left |phi| > 1.5 pi). Per
+``wrap_state`` swaps in the shadow rotation vector after a step that left |phi| > 1.5 pi, and the
+controller sees the state on its reference's branch, ``align_state``). Per
 step the controller sees the (optionally noisy) state, returns an input, the input is saturated to
 the actuator limits (optional) and a disturbance (generalised force in input coordinates, optional)
 is added before it reaches the plant.
@@ -230,7 +231,9 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
     keep = keepouts if isinstance(keepouts, EllipsoidConstraints) else EllipsoidConstraints(keepouts)
     faults = faults if faults is not None else FaultPlan()
     layout = getattr(plant, "layout", None)
-    wrap = getattr(plant, "wrap_state", None)
+    wrap, align = getattr(plant, "wrap_state", None), getattr(plant, "align_state", None)
+    if getattr(getattr(plant, "layout", None), "attitude_form", "euler") == "euler":
+        align = None
     noise, rng = _noise(state_noise, rng, faults, plant)
     disturb = _disturbance(disturbance, nu)
     backup = fallback if fallback is not None else ReferenceFallback(reference)
@@ -254,6 +257,8 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
     for k in range(n_steps):
         t = ts[k]
         seen = x + rng.normal(size=nx) * noise if noise is not None else x
+        if align is not None:      # so3: the measured rotation vector on the reference's branch
+            seen = align(seen, reference.state_at(t))
         start, cpu_start = time.perf_counter(), time.process_time()
         u, info = _safe_step(controller, t, seen)
         compute[k], cpu[k] = time.perf_counter() - start, time.process_time() - cpu_start

@@ -225,6 +225,15 @@ class RobotModel:
         x[lay.attitude_rate] = rot.rate_matrix(eta) @ x[lay.attitude_rate]
         return x
 
+    def align_state(self, x: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
+        """``x`` with its rotation vector on the branch nearest ``x_ref``'s (so3; the same rotation),
+        so an error x - x_ref never carries a 2 pi jump after a shadow switch; Euler: ``x``."""
+        if self.attitude_form == "euler":
+            return x
+        x = x.copy()
+        x[self.layout.attitude] = so3.nearest_rotation_vector(x[self.layout.attitude], x_ref[self.layout.attitude])
+        return x
+
     def wrap_state(self, x: np.ndarray) -> np.ndarray:
         """The same physical state with the rotation vector kept short (so3: its shadow once
         |phi| > 1.5 pi, :func:`.so3.shadow`); the Euler state unchanged. The simulator calls this
