@@ -71,6 +71,13 @@ def test_bad_manoeuvres_name_the_field(change, field):
     assert info.value.field == field
 
 
+def test_the_euler_form_refuses_the_arm_straight_up():
+    man = Manoeuvre.load("reach_up", attitude_form="euler")
+    with pytest.raises(SceneError, match="singularity") as info:
+        man.states(man.robot_model())
+    assert info.value.field == "goal.attitude"
+
+
 def test_unknown_manoeuvre_and_wrong_joint_count():
     with pytest.raises(SceneError, match="no backflip.yaml"):
         Manoeuvre.load("backflip")

@@ -139,6 +139,11 @@ class Manoeuvre(Spec):
             w01 = -w01
         near = a0 + (robot.chart_centre.T @ R0 @ w01 if robot.attitude_form == "so3" else 0.0)
         a1 = robot.attitude_coordinates(R1, near=near if robot.attitude_form == "so3" else None)
+        if robot.attitude_form == "euler":
+            for label, a in (("start.attitude", a0), ("goal.attitude", a1)):
+                if abs(a[1]) >= 0.5 * np.pi - 1e-6:
+                    raise SceneError(label, a.tolist(), "pitch +-pi/2 is the Euler form's singularity: "
+                                                        "use attitude_form: so3")
         x1 = robot.hover_state(self._goal_position(robot, R1, joints), a1, joints)
         return x0, x1
 
