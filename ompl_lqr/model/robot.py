@@ -349,7 +349,8 @@ class RobotModel:
                 for i, f in enumerate(self.pin_model.frames) if f.type == pin.FrameType.BODY}
 
     def hover_state(self, position=(0.0, 0.0, 0.0), attitude=(0.0, 0.0, 0.0), joints=None) -> np.ndarray:
-        """A state at rest at the given pose."""
+        """A state at rest at the given pose (``attitude``: the state's attitude entries, ZYX angles or the
+        so3 rotation vector about the chart centre; :meth:`attitude_coordinates` converts a rotation)."""
         x = np.zeros(self.nx)
         x[self.layout.position] = position
         x[self.layout.attitude] = attitude
