@@ -259,6 +259,7 @@ def test_bad_time_budget_is_a_typed_error(bad):
         problem().solve("lqr_rrtstar", time=bad)
 
 
+# the shipped pitch_flip scene without its attitude_form (an Euler scene that a so3 robot may plan)
 FLIP_SCENE = {"name": "flip", "bounds": {"position": {"low": [-1, -1, -1], "high": [2, 1, 1]}},
               "start": {"position": [0, 0, 0]},
               "goal": {"position": [1.0, 0, 0], "tolerance": 0.05,
@@ -284,16 +285,16 @@ def test_so3_problem_centres_the_chart_half_way_and_converts_the_scene():
 
 
 def test_a_planned_180_degree_flip_is_flown():
-    """LQR-RRT* (guided) plans the flip while moving 1 m past a rock, the post-processing re-times
-    it on the so3 robot, and the LTV-MPC flies it to the flipped pose."""
+    """LQR-RRT* (guided) plans the flip while moving 1 m past a rock (the shipped pitch_flip scene's
+    problem), the post-processing re-times it on the so3 robot, and the LTV-MPC flies it."""
     from ompl_lqr.control import make_controller
     from ompl_lqr.control.simulator import simulate
     from ompl_lqr.model import RobotModel
     from ompl_lqr.planning.postprocess import postprocess
     from ompl_lqr.scene import Scene
 
-    robot = RobotModel.load("astrobee_arm", attitude="so3")
-    problem = PlanningProblem.from_scene(Scene.from_dict(FLIP_SCENE), robot)
+    problem = PlanningProblem.from_scene(Scene.load("pitch_flip"))
+    robot = problem.space.system
     result = problem.solve("lqr_rrtstar_guided", time=120.0, iterations=300, seed=0, stop_on_first=True)
     assert result.exact
     out = postprocess(problem, result.states, rng=np.random.default_rng(0))
@@ -305,3 +306,23 @@ def test_a_planned_180_degree_flip_is_flown():
     assert np.allclose(R, np.diag([-1.0, 1.0, -1.0]), atol=0.01)
     assert np.linalg.norm(log.x[-1][:3] - [1.0, 0.0, 0.0]) < 0.06
     assert log.summary()["keepout_violated_steps"] == 0
+
+
+def test_a_planned_leg_puts_the_arm_straight_up():
+    """The shipped reach_up scene (attitude_form so3): the part above needs the base at pitch = pi/2
+    exactly; planned, re-timed and flown, the end-effector ends on the part."""
+    from ompl_lqr.control import make_controller
+    from ompl_lqr.control.simulator import simulate
+    from ompl_lqr.planning.postprocess import postprocess
+    from ompl_lqr.scene import Scene
+
+    problem = PlanningProblem.from_scene(Scene.load("reach_up"))
+    robot = problem.space.system
+    result = problem.solve("lqr_rrtstar_guided", time=120.0, iterations=300, seed=0, stop_on_first=True)
+    assert result.exact
+    out = postprocess(problem, result.states, rng=np.random.default_rng(0))
+    ref = out.retiming.trajectory
+    assert ref.meta["attitude_form"] == "so3" and np.allclose(ref.meta["chart_centre"], robot.chart_centre)
+    log = simulate(robot, make_controller("ltv-mpc", robot, dt=0.1), ref, duration=ref.duration + 5.0)
+    assert np.allclose(robot.rotation(log.x[-1]) @ [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], atol=5e-3)
+    assert np.linalg.norm(robot.end_effector_position(log.x[-1]) - [0.3, 0.0, 0.8]) < 0.01

@@ -149,7 +149,10 @@ def run(args) -> int:
     check_reference(reference, args.trajectory, args.accept_approximate)
     duration = reference.duration + args.settle
     steps = check_steps(duration, args.dt)
-    robot = RobotModel.load(args.robot or reference.meta.get("robot", "astrobee_arm"))
+    robot = RobotModel.load(args.robot or reference.meta.get("robot", "astrobee_arm"),
+                            attitude=reference.meta.get("attitude_form", "euler"))
+    if "chart_centre" in reference.meta:     # a so3 plan's states are rotation vectors about it
+        robot.set_chart_centre(reference.meta["chart_centre"])
     mm = faults.mismatch
     plant = perturbed_robot(robot, mm.mass, mm.inertia) if mm.active else robot
     if args.payload:

@@ -277,5 +277,7 @@ def perturbed_robot(robot, mass: float = 0.0, inertia: float = 0.0):
     for j in range(1, model.njoints):
         I = model.inertias[j]
         model.inertias[j] = pin.Inertia(I.mass * (1.0 + mass), I.lever.copy(), I.inertia * (1.0 + inertia))
-    return RobotModel(model, name=f"{robot.name}_plant", end_effector=robot.end_effector, limits=robot.limits,
-                      collision_radius=robot.collision_radius, urdf=robot.urdf)
+    plant = RobotModel(model, name=f"{robot.name}_plant", end_effector=robot.end_effector, limits=robot.limits,
+                       collision_radius=robot.collision_radius, urdf=robot.urdf, attitude=robot.attitude_form)
+    plant.chart_centre = robot.chart_centre.copy()
+    return plant

@@ -327,7 +327,7 @@ def simulate(plant, controller: Controller, reference: Trajectory, x0=None, *, d
             "delay_reproducible": delay is None or delay.reproducible}
     if faults.active:
         meta["faults"] = faults.describe()
-    for key in ("robot", "scene"):
+    for key in ("robot", "scene", "attitude_form", "chart_centre"):
         if key in reference.meta:
             meta[key] = reference.meta[key]
     if hasattr(plant, "layout"):

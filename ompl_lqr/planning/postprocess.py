@@ -207,6 +207,8 @@ def postprocess(problem, states, *, rng: np.random.Generator,
     layout = getattr(space.system, "layout", None)
     if layout is not None:
         traj.meta.update(state_names=layout.state_names(), input_names=layout.input_names())
+        if layout.attitude_form == "so3":     # what a later flight needs to read the states (track)
+            traj.meta.update(attitude_form="so3", chart_centre=space.system.chart_centre.tolist())
     costs = flown_costs(space, rt)
     holds = holds_at_goal(rt.trajectory, keepouts)
     status = "collision" if rt.min_clearance < 0.0 or not holds else rt.status   # reached | step_budget | collision
