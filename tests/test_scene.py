@@ -58,6 +58,8 @@ BAD = [
     ("goal too fast", ("goal", "velocity"), [0.5, 0, 0], "goal.velocity"),
     ("missing mesh file", ("obstacles", "meshes", 0), {"file": "missing.stl"}, "obstacles.meshes[0].file"),
     ("pitch bound", ("bounds", "attitude"), {"low": [-3, -1.6, -3], "high": [3, 1.0, 3]}, "bounds.attitude"),
+    ("non-unit quaternion", ("start", "attitude"), {"quaternion": [0, 0, 1, 1]}, "start.attitude"),
+    ("two attitude forms", ("goal", "attitude"), {"rpy": [0, 0, 0], "rotation_vector": [0, 0, 1]}, "goal.attitude"),
     ("inverted bounds", ("bounds", "position"), {"low": [1, 1, 1], "high": [0, 2, 2]}, "bounds.position"),
     ("unknown key", ("obstacles", "spheres"), [], "obstacles.spheres"),
     ("unknown robot", ("robot",), "r2d2", "robot"),
@@ -93,6 +95,30 @@ def test_valid_scene_and_defaults():
     assert low.shape == high.shape == x.shape == (12,) and np.all((low <= x) & (x <= high))
     full = scene.goal.state(StateLayout(2))
     np.testing.assert_array_equal(full[:3], [3, 3, 3])
+
+
+def test_pose_attitude_in_any_form_reads_as_roll_pitch_yaw():
+    rpy = [0.2, -0.7, 2.5]
+    from ompl_lqr.model.rotations import rotation
+    from scipy.spatial.transform import Rotation
+
+    R = rotation(np.array(rpy))
+    for form in ({"rpy": rpy}, {"quaternion": Rotation.from_matrix(R).as_quat().tolist()},
+                 {"rotation_vector": Rotation.from_matrix(R).as_rotvec().tolist()}):
+        scene = Scene.from_dict(with_change(("start", "attitude"), form))
+        assert np.allclose(scene.start.attitude, rpy, atol=1e-12)
+
+
+def test_so3_scenes_take_any_pitch():
+    """attitude_form: so3 lifts the Euler form's pitch limits: bounds beyond pi/2 and a goal with the
+    arm straight up (pitch = pi/2) load; the same scene in the Euler form names bounds.attitude."""
+    doc = with_change(("bounds", "attitude"), {"low": [-4, -4, -4], "high": [4, 4, 4]})
+    doc["goal"]["attitude"] = {"rpy": [0.0, np.pi / 2, 0.0]}
+    scene = Scene.from_dict({**doc, "attitude_form": "so3"})
+    assert np.isclose(scene.goal.attitude[1], np.pi / 2)
+    with pytest.raises(SceneError) as info:
+        Scene.from_dict(doc)
+    assert info.value.field == "bounds.attitude"
 
 
 @pytest.mark.parametrize("name", shipped_scenes())

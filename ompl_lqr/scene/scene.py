@@ -8,7 +8,7 @@ in the file (``obstacles.ellipsoids[3].P``).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
@@ -27,6 +27,20 @@ Mat3 = tuple[Vec3, Vec3, Vec3]
 # a per-axis magnitude written as one number (all axes) or a 3-vector
 Magnitudes = Annotated[PositiveVec3, BeforeValidator(lambda v: (v,) * 3 if isinstance(v, (int, float)) else v)]
 HALF_PI = float(np.pi / 2)
+
+
+def _as_rpy(value):
+    """A pose attitude in any :class:`~.attitude_input.AttitudeSpec` form -> ZYX roll/pitch/yaw
+    (the Euler planners' coordinates; a plain 3-list already is)."""
+    if isinstance(value, dict):
+        from ..model.rotations import euler_from_rotation
+        from .attitude_input import AttitudeSpec
+
+        return tuple(float(a) for a in euler_from_rotation(AttitudeSpec.model_validate(value).rotation()))
+    return value
+
+
+AttitudeRpy = Annotated[Vec3, BeforeValidator(_as_rpy)]
 
 
 class Box(Spec):
@@ -59,13 +73,14 @@ class Bounds(Spec):
     velocity: Magnitudes = (0.2,) * 3
     attitude_rate: Magnitudes = (0.1745,) * 3
 
-    @field_validator("attitude")
-    @classmethod
-    def _pitch_regular(cls, box: Box) -> Box:
-        # ZYX Euler angles are singular at pitch = +-pi/2 (ompl_lqr.model.rotations)
+    def check_pitch_regular(self) -> None:
+        """ZYX Euler angles are singular at pitch = +-pi/2 (ompl_lqr.model.rotations): an Euler
+        scene's pitch bounds lie strictly inside."""
+        box = self.attitude
         if box.low[1] <= -HALF_PI or box.high[1] >= HALF_PI:
-            raise ValueError(f"pitch bounds must lie strictly inside (-pi/2, pi/2) (got [{box.low[1]}, {box.high[1]}])")
-        return box
+            raise SceneError("bounds.attitude", {"low": list(box.low), "high": list(box.high)},
+                             f"pitch bounds must lie strictly inside (-pi/2, pi/2) (got [{box.low[1]}, {box.high[1]}]); "
+                             "attitude_form: so3 lifts this")
 
     @property
     def velocity_box(self) -> Box:
@@ -82,10 +97,12 @@ class Bounds(Spec):
 
 
 class Pose(Spec):
-    """A base state: position [m], ZYX roll/pitch/yaw [rad], world velocity, Euler rates, arm joints."""
+    """A base state: position [m], attitude (ZYX roll/pitch/yaw [rad] as a 3-list, or a mapping
+    ``{rpy | quaternion | rotation_vector: ...}``, :mod:`.attitude_input`; stored as roll/pitch/yaw),
+    world velocity, Euler rates, arm joints."""
 
     position: Vec3
-    attitude: Vec3 = (0.0, 0.0, 0.0)
+    attitude: AttitudeRpy = (0.0, 0.0, 0.0)
     velocity: Vec3 = (0.0, 0.0, 0.0)
     attitude_rate: Vec3 = (0.0, 0.0, 0.0)
     joints: tuple[Finite, ...] | None = None
@@ -201,6 +218,7 @@ class Scene(FileHeader):
     :meth:`load` (a shipped name or a YAML path), :meth:`from_yaml` or :meth:`from_dict`; these also
     check that start and goal are inside the bounds and clear of every keep-out."""
 
+    attitude_form: Literal["euler", "so3"] = "euler"   # so3: any attitude (bounds.attitude not used)
     bounds: Bounds
     start: Pose
     goal: Goal
@@ -220,6 +238,8 @@ class Scene(FileHeader):
         except ValidationError as exc:
             raise validation_error(exc, source) from None
         scene._base_dir = Path(base_dir)
+        if scene.attitude_form == "euler":
+            scene.bounds.check_pitch_regular()
         scene._keepouts = scene._build_keepouts()
         scene._check_endpoints()
         return scene
@@ -275,9 +295,11 @@ class Scene(FileHeader):
     def _check_endpoints(self) -> None:
         horizon = self.keepouts.ellipsoids.end_time()
         for label, pose, times in (("start", self.start, (0.0,)), ("goal", self.goal, (0.0, horizon))):
-            for group, box in (("position", self.bounds.position), ("attitude", self.bounds.attitude),
-                               ("velocity", self.bounds.velocity_box),
-                               ("attitude_rate", self.bounds.attitude_rate_box)):
+            groups = (("position", self.bounds.position), ("attitude", self.bounds.attitude),
+                      ("velocity", self.bounds.velocity_box), ("attitude_rate", self.bounds.attitude_rate_box))
+            for group, box in groups:
+                if group == "attitude" and self.attitude_form == "so3":
+                    continue      # any rotation: the so3 planner bounds its chart instead
                 value = getattr(pose, group)
                 if not box.contains(value):
                     raise SceneError(f"{label}.{group}", value,
