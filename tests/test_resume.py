@@ -116,7 +116,7 @@ def test_resume_refuses_another_scenario_or_seed(tmp_path, astrobee, scenario):
 def perfect_pieces(robot, reference, x0, keepouts, settings, *, joint_targets=None, until=None, **_):
     """Flies the reference exactly up to ``until`` on the control grid, with a log (a leg flown in
     pieces at events joins them)."""
-    from ompl_lqr.control.simulator import SimulationLog
+    from ompl_lqr.control.simulation_log import SimulationLog
     from ompl_lqr.mission.legs import TrackedLeg
 
     t0, dt = float(reference.t[0]), settings.dt

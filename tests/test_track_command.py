@@ -9,7 +9,7 @@ import pytest
 
 from ompl_lqr.commands import track
 from ompl_lqr.control.reference import rest_to_rest_reference
-from ompl_lqr.control.simulator import SimulationLog
+from ompl_lqr.control.simulation_log import SimulationLog
 from ompl_lqr.errors import InputError
 from ompl_lqr.trajectory import Trajectory
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..control.simulator import SimulationLog
+from ..control.simulation_log import SimulationLog
 from ..errors import OmplLqrError, PlanningError
 from ..scene.clearance import polyline_clearance
 from ..scene.moving import hold_values, split_moving
