@@ -18,6 +18,7 @@ COMMANDS = [
     ("plan", "plan", "plan a scene's leg, smooth it by shortcutting, re-time it with LQR"),
     ("track", "track", "fly a timed trajectory on the simulated robot with lqr / ltv-mpc / nmpc"),
     ("bench", "bench", "OMPL Benchmark of the planners on the shipped scenes, Planner Arena database"),
+    ("sweep", "sweep", "Monte-Carlo sweep: many missions (seeds, errors, planners, controllers) on Ray, one results table"),
     ("bench-mpc", "bench_mpc", "time every tracking controller on one closed-loop run past 5 keep-outs"),
     ("demo", "demo", "a quick check: the robot model's summary and an LQR about hover"),
 ]

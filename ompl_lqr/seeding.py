@@ -26,3 +26,25 @@ def seed_everything(seed: int) -> np.random.Generator:
     np.random.seed(seed % 2**32)
     return np.random.default_rng(seed)
 
+
+
+def seed_run(seed: int) -> None:
+    """Seed one run of a long-lived process (a sweep worker): OMPL's seed generator and numpy.
+
+    OMPL derives every RNG it creates (each planner, state sampler and path simplifier) from its
+    global seed generator, and ``RNG.setSeed`` re-seeds that generator even after seeds were handed
+    out (it then prints "Random number generation already started", silenced here). So every OMPL
+    RNG a run creates after this call follows ``seed``; RNGs of objects made earlier keep their own
+    streams, which is why a sweep runs each run in a fork of its warm worker
+    (ompl_lqr/sweep/isolation.py), where no OMPL object of another run exists.
+    """
+    from ompl import util as ou
+
+    seed = int(seed) % 2**32 or 1
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(seed)
+    finally:
+        ou.setLogLevel(level)
+    np.random.seed(seed)

@@ -1,0 +1,148 @@
+"""What a sweep factor changes: a patch of the base scenario (or scene) document.
+
+A factor is a dotted path into the base YAML document (``controller.horizon``,
+``planner.options.params.goal_bias``, ``structure.parts[0]``), or one of the named factors below,
+each of which stands for a path (or, for ``parts``, a small transform of the document). A run's
+document is the base document with every factor's value written in, then validated by the base's
+own schema, so a factor is as valid as the field it sets: a path the schema does not know (e.g. the
+fault-injection fields before they exist) is refused with the field named.
+
+Two named factors set no field: ``seed`` fixes the run's seed (default: derived from the sweep
+seed and the run index, :mod:`.design`) and ``severity`` multiplies every sampled number of the run.
+"""
+from __future__ import annotations
+
+import copy
+import re
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from ..errors import InputError
+
+PATH = re.compile(r"^[A-Za-z_][\w-]*(\.[A-Za-z_][\w-]*|\[\d+\])*$")
+_STEP = re.compile(r"\.?([A-Za-z_][\w-]*)|\[(\d+)\]")
+PENDING = "the fault-injection fields of the scenario (issue 10: faults:)"
+
+
+@dataclass(frozen=True)
+class NamedFactor:
+    """A factor with a name: the document ``path`` it sets, or a ``transform(doc, value) -> doc``."""
+
+    name: str
+    help: str
+    path: str | None = None
+    transform: Callable[[dict, Any], dict] | None = None
+    needs: str = ""        # the feature whose schema fields it sets, when the base may not have them yet
+
+
+def _first_parts(doc: dict, n) -> dict:
+    """Build only the first ``n`` parts, in assembly order (as ``ompl-lqr assemble --parts N``)."""
+    from ..mission.scenario import Scenario
+
+    if isinstance(n, bool) or not isinstance(n, int):
+        raise InputError("parts", n, "must be an integer number of parts")
+    return Scenario.from_dict(doc, "the sweep's run document").with_overrides(parts=n).to_dict()
+
+
+MISSION_FACTORS = {f.name: f for f in (
+    NamedFactor("seed", "the run's seed (default: derived from the sweep seed and the run index)"),
+    NamedFactor("severity", "multiplies every sampled number of the run (sets no field itself)"),
+    NamedFactor("planner", "named planner configuration (planners/*.yaml)", "planner.name"),
+    NamedFactor("controller", "tracking controller (nmpc, ltv-mpc, lqr, ...)", "controller.name"),
+    NamedFactor("parts", "build only the first N parts", transform=_first_parts),
+    NamedFactor("time_per_leg", "planning budget per leg [s]", "planner.time_per_leg"),
+    NamedFactor("horizon", "MPC horizon [steps]", "controller.horizon"),
+    NamedFactor("payload_mass", "each part's true mass [kg]", "part.mass"),
+    NamedFactor("mass_error", "controller-model mass error, relative (plant vs controller)",
+                "faults.model_mismatch.mass", needs=PENDING),
+    NamedFactor("inertia_error", "controller-model inertia error, relative", "faults.model_mismatch.inertia",
+                needs=PENDING),
+    NamedFactor("payload_error", "payload mass unknown to the controller, relative", "faults.model_mismatch.payload",
+                needs=PENDING),
+    NamedFactor("initial_state_error", "initial state error (position [m], attitude [rad])",
+                "faults.initial_state", needs=PENDING),
+    NamedFactor("sensor_noise", "state-estimate noise (position [m], attitude [rad] standard deviations)",
+                "faults.state_noise", needs=PENDING),
+    NamedFactor("disturbance", "impulse disturbance", "faults.impulse", needs=PENDING),
+    NamedFactor("faults", "the whole faults: section (levels are mappings of fault kinds)", "faults", needs=PENDING),
+)}
+
+PLAN_FACTORS = {f.name: f for f in (
+    MISSION_FACTORS["seed"], MISSION_FACTORS["severity"], MISSION_FACTORS["planner"],
+    NamedFactor("time", "planning budget [s]", "planner.time_per_leg"),
+)}
+
+NAMED = {"mission": MISSION_FACTORS, "plan": PLAN_FACTORS}
+NO_FIELD = ("seed", "severity")
+
+
+def resolve(kind: str, key: str, where: str) -> NamedFactor:
+    """The factor ``key`` of a ``kind`` sweep: a named factor, or a dotted path (a NamedFactor whose
+    path is ``key``); ``where`` names the spec field in errors."""
+    named = NAMED[kind].get(key)
+    if named is not None:
+        return named
+    if not PATH.match(key):
+        raise InputError(where, key, f"not a named factor ({', '.join(NAMED[kind])}) nor a dotted path "
+                                     "into the base document (e.g. controller.horizon)")
+    return NamedFactor(key, f"the base document's {key}", key)
+
+
+def set_path(doc: dict, path: str, value) -> None:
+    """Write ``value`` at the dotted ``path`` of ``doc`` in place; missing (or null) mappings on the
+    way are created, anything else in the way is an InputError naming the path."""
+    steps = [(m.group(1), None if m.group(2) is None else int(m.group(2))) for m in _STEP.finditer(path)]
+    node = doc
+    for i, (key, index) in enumerate(steps):
+        if key is not None and not isinstance(node, dict):
+            raise InputError(path, value, f"{_prefix(steps, i - 1)} is not a mapping in the base document")
+        if key is None and (not isinstance(node, list) or index >= len(node)):
+            raise InputError(path, value, f"{_prefix(steps, i - 1)} has no item [{index}] in the base document")
+        slot = key if key is not None else index
+        if i == len(steps) - 1:
+            node[slot] = copy.deepcopy(value)
+        else:
+            if key is not None and node.get(key) is None and steps[i + 1][0] is not None:
+                node[key] = {}
+            node = node[slot] if key is None else node.get(key)
+
+
+def get_path(doc: dict, path: str):
+    """The value at the dotted ``path`` of ``doc``; InputError when it is not there."""
+    node = doc
+    for m in _STEP.finditer(path):
+        key, index = m.group(1), m.group(2)
+        try:
+            node = node[key] if key is not None else node[int(index)]
+        except (KeyError, IndexError, TypeError):
+            raise InputError(path, None, "not in the base document (an offset needs a value to add to)") from None
+    return node
+
+
+def added(base, offset, path: str):
+    """``base + offset`` for numbers or equal-length lists of numbers (an ``offset: true`` draw)."""
+    if isinstance(base, (int, float)) and isinstance(offset, (int, float)):
+        return float(base) + float(offset)
+    if isinstance(base, (list, tuple)) and isinstance(offset, list) and len(base) == len(offset):
+        return [float(b) + float(o) for b, o in zip(base, offset)]
+    raise InputError(path, offset, f"cannot add this draw to the base document's value {base!r}")
+
+
+def _prefix(steps, i: int) -> str:
+    text = ""
+    for key, index in steps[:max(i, 0) + 1]:
+        text += f"[{index}]" if key is None else (f".{key}" if text else key)
+    return text
+
+
+def apply(doc: dict, factors: list[tuple[NamedFactor, Any]]) -> dict:
+    """A copy of ``doc`` with every factor's value written in: paths first, then transforms (which
+    see the patched document)."""
+    out = copy.deepcopy(doc)
+    for factor, value in factors:
+        if factor.path is not None:
+            set_path(out, factor.path, value)
+    for factor, value in factors:
+        if factor.transform is not None:
+            out = factor.transform(out, value)
+    return out

@@ -1,0 +1,87 @@
+"""Running one run in a forked child of its warm worker (``isolate: fork``, the default).
+
+Why a fork per run: OMPL's RNG can be re-seeded in a process, but only the RNGs created after the
+re-seed follow the new seed (:func:`ompl_lqr.seeding.seed_run`), and state left behind by a run
+(a controller's warm start, a payload, an OMPL object) could leak into the next one. A child
+forked from the warm worker starts every run from the same memory: the worker's loaded robots and
+built controllers (copy-on-write, nothing rebuilt), no trace of earlier runs, whichever worker
+runs it and in whichever order. The fork also makes the timeout and a crash safe: a child still
+running at ``timeout`` is killed (status "timeout"), a child that dies (a segfault or abort in a
+native library) is an "error" row, and the worker lives on. Cost: one fork of a ~300 MB process,
+~10-15 ms (docs/benchmarks.md), against seconds per mission.
+
+``isolate: none`` runs in the worker itself (for debugging; no timeout, no protection).
+"""
+from __future__ import annotations
+
+import multiprocessing
+import signal
+from dataclasses import dataclass
+from typing import Any, Callable
+
+ISOLATIONS = ("fork", "none")
+
+
+@dataclass
+class Outcome:
+    status: str            # ok | error | timeout
+    value: Any = None
+    message: str = ""
+
+
+def one_line(exc: BaseException) -> str:
+    """``Type: first line of the message`` (at most 300 characters)."""
+    text = str(exc).strip().splitlines()
+    line = f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+    return line if len(line) <= 300 else line[:297] + "..."
+
+
+def call(fn: Callable[[Any], Any], arg, *, isolate: str = "fork", timeout: float | None = None) -> Outcome:
+    """``fn(arg)`` as an :class:`Outcome`; exceptions become ``error`` with :func:`one_line`."""
+    if isolate == "none":
+        try:
+            return Outcome("ok", fn(arg))
+        except Exception as exc:  # a run's failure is a row, not the end of the sweep
+            return Outcome("error", message=one_line(exc))
+    if isolate != "fork":
+        raise ValueError(f"isolate must be one of {ISOLATIONS}, got {isolate!r}")
+    ctx = multiprocessing.get_context("fork")
+    receive, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_child, args=(send, fn, arg), daemon=True)
+    child.start()
+    send.close()
+    try:
+        if not receive.poll(timeout):
+            return Outcome("timeout", message=f"still running after {timeout:g} s: killed")
+        try:
+            status, payload = receive.recv()
+        except EOFError:
+            child.join(5.0)
+            return Outcome("error", message=_death(child.exitcode))
+        return Outcome("ok", payload) if status == "ok" else Outcome("error", message=payload)
+    finally:
+        if child.is_alive():
+            child.kill()
+        child.join()
+        receive.close()
+
+
+def _child(conn, fn, arg) -> None:
+    try:
+        result = ("ok", fn(arg))
+    except BaseException as exc:  # everything, KeyboardInterrupt included, goes back as one line
+        result = ("error", one_line(exc))
+    try:
+        conn.send(result)
+    finally:
+        conn.close()
+
+
+def _death(code: int | None) -> str:
+    if code is not None and code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"the run's process died ({name}) before reporting"
+    return f"the run's process exited (code {code}) before reporting"
