@@ -135,3 +135,13 @@ def test_a_malformed_case_is_refused(level):
     with pytest.raises(SceneError) as exc:
         SweepSpec.from_dict({"name": "d", "base": "pyramid_assembly", "grid": {"controller": [level]}})
     assert exc.value.field == "grid" and "case" in str(exc.value)
+
+
+def test_seed_fields_get_the_run_seed():
+    d = design(repeat=2, seed_fields=["planner.options.params.seed"])
+    runs = list(d.runs())
+    assert [d.document(r)["planner"]["options"]["params"]["seed"] for r in runs] == [r.seed for r in runs]
+    d.validate()
+    with pytest.raises(InputError) as exc:
+        design(seed_fields=["faults.seed"]).validate()
+    assert exc.value.field == "seed_fields[0]"

@@ -65,3 +65,14 @@ def test_parts_transform_refuses_a_non_integer():
     base = Scenario.load("pyramid_assembly").to_dict()
     with pytest.raises(InputError, match="integer"):
         fx.apply(base, [(fx.MISSION_FACTORS["parts"], 1.5)])
+
+
+def test_initial_state_error_moves_the_start():
+    base = Scenario.load("pyramid_assembly").to_dict()
+    moved = fx.apply(base, [(fx.MISSION_FACTORS["initial_state_error"], [0.01, -0.02, 0.0])])
+    assert moved["start"]["position"] == [p + e for p, e in zip(base["start"]["position"], [0.01, -0.02, 0.0])]
+    assert moved["start"]["attitude"] == base["start"]["attitude"]
+    turned = fx.apply(base, [(fx.MISSION_FACTORS["initial_state_error"], [0, 0, 0, 0.0, 0.0, 0.1])])
+    assert turned["start"]["attitude"][2] == base["start"]["attitude"][2] + 0.1
+    with pytest.raises(InputError, match="3 numbers"):
+        fx.apply(base, [(fx.MISSION_FACTORS["initial_state_error"], 0.01)])

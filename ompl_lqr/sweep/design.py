@@ -61,6 +61,10 @@ class Design:
                                      "are factors of their own, not fields a case sets")
         sampled = spec.sample.factors if spec.sample else {}
         self._sampled = {k: fx.resolve(self.kind, k, f"sample.factors.{k}") for k in sampled}
+        for k, dist in sampled.items():
+            if dist.offset and self._sampled[k].path is None:
+                raise InputError(f"sample.factors.{k}.offset", True, f"{k} is not a field of the document: it "
+                                 "has nothing to add the draw to")
         if "severity" in self._sampled or "seed" in self._sampled:
             raise InputError("sample.factors", sorted({"severity", "seed"} & set(sampled)),
                              "seed and severity are grid (or set) factors, not sampled ones")
@@ -113,6 +117,8 @@ class Design:
         offsets = {k for k, d in (self.spec.sample.factors.items() if self.spec.sample else ()) if d.offset}
         pairs = [(f, fx.added(fx.get_path(self.base, f.path), v, f.path) if f.name in offsets else v)
                  for f, v in pairs]
+        pairs += [(fx.resolve(self.kind, path, f"seed_fields[{i}]"), run.seed)
+                  for i, path in enumerate(self.spec.seed_fields)]
         return fx.apply(self.base, [(f, v) for f, v in pairs if f.name not in fx.NO_FIELD])
 
     def validate(self) -> None:
@@ -135,6 +141,7 @@ class Design:
                 levels = [level_label(level) for level in self.spec.grid[k]]
                 origins.append((f"grid.{k}[{levels.index(v)}]", k, v))
         origins += [(f"sample.factors.{k}", k, v) for k, v in run.values.items() if k in self._sampled]
+        origins += [(f"seed_fields[{i}]", path, run.seed) for i, path in enumerate(self.spec.seed_fields)]
         doc_field = exc.field.split(" ")[0].lstrip("-")
         for where, key, value in origins:
             factor = self._grid.get(key) or self._sampled.get(key) or fx.resolve(self.kind, key, where)

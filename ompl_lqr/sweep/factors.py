@@ -22,6 +22,7 @@ from ..errors import InputError
 PATH = re.compile(r"^[A-Za-z_][\w-]*(\.[A-Za-z_][\w-]*|\[\d+\])*$")
 _STEP = re.compile(r"\.?([A-Za-z_][\w-]*)|\[(\d+)\]")
 PENDING = "the fault-injection fields of the scenario (issue 10: faults:)"
+ITERATIONS = "the iteration budgets of issue 10 (planner.iterations_per_leg)"
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,20 @@ def _first_parts(doc: dict, n) -> dict:
     return Scenario.from_dict(doc, "the sweep's run document").with_overrides(parts=n).to_dict()
 
 
+def _start_error(doc: dict, error) -> dict:
+    """Move the start by ``error``: 3 numbers (position [m]) or 6 (position, then attitude [rad])."""
+    values = error if isinstance(error, list) else None
+    if values is None or len(values) not in (3, 6) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        raise InputError("initial_state_error", error, "must be 3 numbers (position [m]) or 6 (and attitude [rad])")
+    out = copy.deepcopy(doc)
+    start = out.setdefault("start", {})
+    start["position"] = [float(p) + float(e) for p, e in zip(start.get("position", (0.0, 0.0, 0.0)), values[:3])]
+    if len(values) == 6:
+        start["attitude"] = [float(a) + float(e) for a, e in zip(start.get("attitude") or (0.0, 0.0, 0.0), values[3:])]
+    return out
+
+
 MISSION_FACTORS = {f.name: f for f in (
     NamedFactor("seed", "the run's seed (default: derived from the sweep seed and the run index)"),
     NamedFactor("severity", "multiplies every sampled number of the run (sets no field itself)"),
@@ -53,17 +68,29 @@ MISSION_FACTORS = {f.name: f for f in (
     NamedFactor("time_per_leg", "planning budget per leg [s]", "planner.time_per_leg"),
     NamedFactor("horizon", "MPC horizon [steps]", "controller.horizon"),
     NamedFactor("payload_mass", "each part's true mass [kg]", "part.mass"),
-    NamedFactor("mass_error", "controller-model mass error, relative (plant vs controller)",
-                "faults.model_mismatch.mass", needs=PENDING),
-    NamedFactor("inertia_error", "controller-model inertia error, relative", "faults.model_mismatch.inertia",
+    NamedFactor("initial_state_error", "the robot starts this far from the scenario's start (it knows where it "
+                "is): 3 numbers added to start.position [m], or 6 (then start.attitude [rad])", transform=_start_error),
+    NamedFactor("iterations_per_leg", "planning budget per leg [planner iterations]", "planner.iterations_per_leg",
+                needs=ITERATIONS),
+    NamedFactor("mass_error", "plant masses x (1 + this): the controller's model keeps the nominal ones",
+                "faults.mismatch.mass", needs=PENDING),
+    NamedFactor("inertia_error", "plant rotational inertias x (1 + this)", "faults.mismatch.inertia", needs=PENDING),
+    NamedFactor("payload_known", "whether the controller's model gets the carried part's mass",
+                "faults.mismatch.payload_known", needs=PENDING),
+    NamedFactor("position_noise", "state-estimate noise on the position, standard deviation [m]",
+                "faults.noise.position", needs=PENDING),
+    NamedFactor("attitude_noise", "state-estimate noise on the attitude, standard deviation [rad]",
+                "faults.noise.attitude", needs=PENDING),
+    NamedFactor("sensor_noise", "the whole state-estimate noise (a mapping of standard deviations per state group)",
+                "faults.noise", needs=PENDING),
+    NamedFactor("impulse", "impulse disturbance on the base [N s] (3 numbers)", "faults.impulse.impulse",
                 needs=PENDING),
-    NamedFactor("payload_error", "payload mass unknown to the controller, relative", "faults.model_mismatch.payload",
+    NamedFactor("disturbance", "the whole impulse disturbance (a mapping: impulse, times, every, first)",
+                "faults.impulse", needs=PENDING),
+    NamedFactor("solver_fault", "solver failures (a mapping: kind, steps, probability)", "faults.solver",
                 needs=PENDING),
-    NamedFactor("initial_state_error", "initial state error (position [m], attitude [rad])",
-                "faults.initial_state", needs=PENDING),
-    NamedFactor("sensor_noise", "state-estimate noise (position [m], attitude [rad] standard deviations)",
-                "faults.state_noise", needs=PENDING),
-    NamedFactor("disturbance", "impulse disturbance", "faults.impulse", needs=PENDING),
+    NamedFactor("actuator_fault", "actuator degradation (a mapping: at, scale, inputs)", "faults.actuator",
+                needs=PENDING),
     NamedFactor("faults", "the whole faults: section (levels are mappings of fault kinds)", "faults", needs=PENDING),
 )}
 

@@ -49,6 +49,8 @@ MISSION = (
     Column("tree_size", "int", "planner tree states, summed over the planned legs"),
     Column("control_energy", "float", "sum over legs of the integral of |u|^2 dt (input units^2 s)"),
     Column("flagged_steps", "int", "control steps whose controller status was not ok (failed, iteration limit, ...)"),
+    Column("planning_reproducible", "bool", "every leg's planner stopped by itself or by an iteration budget, "
+           "not the wall clock (null: the mission does not say)"),
     Column("planning_time_s", "float", "planning wall time summed over legs [s]", timing=True),
     Column("planning_attempts", "int", "planner calls (retries double the budget)", timing=True),
     Column("mpc_steps", "int", "control steps flown"),
@@ -120,6 +122,7 @@ def mission_metrics(result, out_dir: str | Path, control_period: float) -> dict:
         "control_energy": energy,
         "flagged_steps": int(sum(sum(n for s, n in (leg.tracking.get("status_counts") or {}).items()
                                             if s != "ok") for leg in legs)),
+        "planning_reproducible": _all(leg.planning.get("reproducible") for leg in legs if leg.planning),
         "planning_time_s": float(sum(leg.planning.get("planning_time_s", 0.0) for leg in legs)),
         "planning_attempts": int(sum(leg.planning.get("attempts", 0) for leg in legs)),
         "mpc_steps": int(steps),
@@ -139,6 +142,12 @@ def plan_metrics(planned) -> dict:
             "retimed_duration_s": float(s["retimed_duration_s"]),
             "min_clearance_m": float(s["retime_min_clearance_m"]),
             "planning_time_s": float(s["planning_time_s"]), "planning_attempts": int(s["attempts"])}
+
+
+def _all(values):
+    """True / False over the values given, None when none is (the mission does not report it)."""
+    found = [bool(v) for v in values if v is not None]
+    return all(found) if found else None
 
 
 def _least(values):

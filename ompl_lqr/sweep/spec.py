@@ -24,6 +24,7 @@ naming the dotted field, e.g. ``grid.controller[1]``, and the value)::
         payload_mass: {uniform: [0.5, 1.5]}
         mass_error: {normal: [0.0, 0.1]}        # mean, standard deviation
         planner: {choice: [lqr_rrtstar, rrtconnect]}
+    seed_fields: [faults.seed] # document fields that get the run's seed (random faults: a stream per run)
     metrics: [success, min_clearance_m]         # columns to keep (default: every metric of the kind)
     timeout_s: 600             # a run still going after this is killed and recorded as "timeout"
     isolate: fork              # fork: every run in a forked child of its warm worker; none: in the worker
@@ -108,6 +109,7 @@ class SweepSpec(Spec):
     set: dict[str, Any] = {}
     grid: dict[str, Annotated[list[Any], Field(min_length=1)]] = {}
     sample: SampleSpec | None = None
+    seed_fields: list[Annotated[str, Field(pattern=r"^[A-Za-z_][\w-]*(\.[A-Za-z_][\w-]*|\[\d+\])*$")]] = []
     metrics: Annotated[list[str], Field(min_length=1)] | None = None
     timeout_s: Positive | None = None
     isolate: Literal["fork", "none"] = "fork"
