@@ -15,6 +15,7 @@ per run); :meth:`Design.document` rebuilds its document from the base, which a w
 from __future__ import annotations
 
 import itertools
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
@@ -124,9 +125,10 @@ class Design:
     def validate(self) -> None:
         """Build and validate every run's document (and its planner / controller names); the first
         problem is a SceneError naming the spec field that caused it and the value."""
+        checked: set = set()   # planner settings already checked (reading a planner file costs ~10 ms)
         for run in self.runs():
             try:
-                check_document(self.kind, self.document(run), self.base_dir, run.name)
+                check_document(self.kind, self.document(run), self.base_dir, run.name, checked)
             except InputError as exc:
                 raise self._blame(exc, run) from None
 
@@ -165,9 +167,10 @@ def _scaled(value, severity):
     return value
 
 
-def check_document(kind: str, doc: dict, base_dir: str = ".", source: str = "the run") -> Any:
+def check_document(kind: str, doc: dict, base_dir: str = ".", source: str = "the run", checked: set | None = None) -> Any:
     """The validated scenario (``mission``) or scene (``plan``) of ``doc``, with its planner (name
-    and, for our planner, parameters) and controller name checked; InputErrors name the field."""
+    and parameters) and controller name checked; InputErrors name the field. ``checked``: planner
+    settings known to be good (skipped, and added to)."""
     from ..control import available_controllers
 
     if kind == "mission":
@@ -180,7 +183,11 @@ def check_document(kind: str, doc: dict, base_dir: str = ".", source: str = "the
 
         parsed = Scene.from_dict(doc, base_dir=base_dir, source=source)
         planner, controller = plan_settings(parsed), None
-    _check_planner(planner, source)
+    key = json.dumps([planner.name, planner.options.get("params", {})], sort_keys=True, default=str)
+    if checked is None or key not in checked:
+        _check_planner(planner, source)
+        if checked is not None:
+            checked.add(key)
     if controller is not None and controller not in available_controllers():
         raise InputError("controller.name", controller,
                          f"unknown controller; known: {', '.join(available_controllers())} (in {source})")

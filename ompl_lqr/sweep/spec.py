@@ -44,7 +44,7 @@ from ..errors import SceneError
 from ..scene.schema import Finite, NonNegative, Positive, Spec
 from ..yamlfile import read_mapping, validation_error
 
-MAX_RUNS = 1_000_000
+MAX_RUNS = 200_000
 
 
 class Distribution(Spec):
