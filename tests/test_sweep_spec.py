@@ -10,11 +10,17 @@ from ompl_lqr.sweep.spec import Distribution, SweepSpec, shipped_specs
 BASE = {"name": "s", "base": "pyramid_assembly"}
 
 
-def test_shipped_specs_load():
-    assert "two_part_seeds" in shipped_specs()
+def test_shipped_specs_load_and_plan_or_name_the_feature_they_wait_for():
+    from ompl_lqr.sweep import plan
+
+    assert {"two_part_seeds", "two_part_monte_carlo", "two_part_mismatch"} <= set(shipped_specs())
     for name in shipped_specs():
         spec = SweepSpec.load(name)
-        assert spec.name and spec.run_count >= 1
+        assert spec.name == name and spec.run_count >= 1
+        try:
+            assert len(plan(spec)) == spec.run_count
+        except SceneError as exc:   # the fault specs until the scenario has issue 10's faults: section
+            assert "issue 10" in str(exc) and name.startswith("two_part_mismatch"), str(exc)
 
 
 def test_run_count_is_cells_times_draws_times_repeats():
