@@ -51,7 +51,7 @@ def main(n: int) -> None:
     with SerialExecutor(ProbeWorker, isolate="fork") as ex:
         rows.append(("trivial run, --serial, fork per run (bare worker)", per_run(ex, n // 4)))
     start = time.perf_counter()
-    with RayExecutor(ProbeWorker, workers=2) as ex:
+    with RayExecutor(ProbeWorker, workers=2, queue=2) as ex:
         ray_start = time.perf_counter() - start
         ray = per_run(ex, n)
     rows.append(("trivial run, 2 Ray workers (round trip, 2 queued per worker)", ray))

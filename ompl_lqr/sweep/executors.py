@@ -49,17 +49,23 @@ class _Actor:
     def run(self, task):
         return self.worker.run(task)
 
+    def ready(self) -> bool:
+        return True
+
 
 class RayExecutor:
-    """Tasks spread over ``workers`` Ray actors (1 CPU each), ``queue`` tasks in flight per actor so
-    an actor never waits for the driver. Without ``address`` a local Ray instance is started with
+    """Tasks spread over ``workers`` Ray actors (1 CPU each), at most ``queue`` tasks in flight per
+    actor: 1 (default) hands a task to an actor when it is free, so the last tasks never wait behind
+    a busy actor while another idles (the ~2 ms round trip is nothing against seconds of mission);
+    2 or more keep an actor busy through the round trip, for sub-second tasks. Without ``address`` a local Ray instance is started with
     ``workers`` CPUs (default: this machine's); with one, the cluster's CPUs set the default.
-    An actor that dies is restarted by Ray; the tasks it held come back through ``on_error``."""
+    The constructor returns once every actor has built its worker. An actor that dies is
+    restarted by Ray; the tasks it held come back through ``on_error``."""
 
     name = "ray"
 
     def __init__(self, factory: Callable[..., Any], *args, workers: int | None = None, address: str | None = None,
-                 queue: int = 2, log_to_driver: bool = False, **kwargs):
+                 queue: int = 1, log_to_driver: bool = False, **kwargs):
         ray = _import_ray()
         if workers is not None and int(workers) < 1:
             raise InputError("--workers", workers, "must be at least 1")
@@ -78,6 +84,11 @@ class RayExecutor:
         self.queue = max(1, int(queue))
         actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=0)(_Actor)
         self.actors = [actor.remote(factory, args, kwargs) for _ in range(self.workers)]
+        try:   # every worker built (its process started, the code imported) before the first task
+            ray.get([a.ready.remote() for a in self.actors])
+        except ray.exceptions.RayActorError as exc:
+            self.close()
+            raise OmplLqrError(f"Ray: a worker could not start ({_ray_message(exc)})") from None
 
     def map(self, tasks: Iterable, on_error: Callable[[Any, str], Any] | None = None) -> Iterator:
         """Results as they finish; a task whose actor died or raised gives ``on_error(task, message)``

@@ -35,7 +35,8 @@ class SweepOutcome:
     skipped: int = 0
     ran: int = 0
     counts: Counter = field(default_factory=Counter)   # status -> rows, over the whole table
-    wall_time_s: float = 0.0
+    wall_time_s: float = 0.0          # the whole sweep ...
+    startup_s: float = 0.0            # ... of which starting the executor (Ray and its workers)
     workers: int = 1
     executor: str = "serial"
     report: Path | None = None
@@ -103,6 +104,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, *, serial: bool = False, workers
                 RayExecutor(make_worker, design, workers=workers, address=address,
                             log_to_driver=not quiet_workers, **worker_args)
             outcome.executor, outcome.workers = executor.name, executor.workers
+            outcome.startup_s = time.perf_counter() - start
             with executor:
                 for row in executor.map(todo, on_error=_error_row):
                     table.add(row)

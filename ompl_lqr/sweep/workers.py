@@ -76,15 +76,21 @@ class Worker:
 
     @contextlib.contextmanager
     def _quiet(self):
-        """The package's warnings (a failed leg, ...) are the row's message, not console lines."""
+        """The package's warnings (a failed leg, ...) are the row's message, not console lines; OMPL
+        says only warnings and errors."""
+        from ompl import util as ou
+
         logger = logging.getLogger("ompl_lqr")
-        level = logger.level
+        level, ompl_level = logger.level, ou.getLogLevel()
         if self.quiet:
             logger.setLevel(logging.ERROR)
+            if ompl_level.value < ou.LOG_WARN.value:
+                ou.setLogLevel(ou.LOG_WARN)
         try:
             yield
         finally:
             logger.setLevel(level)
+            ou.setLogLevel(ompl_level)
 
 
 # ---------------------------------------------------------------------------- missions
