@@ -17,7 +17,9 @@ The rule:
   the reported clearance is a lower bound), and against meshes by the exact FCL distance of the ball
   (:func:`ball_profiles`).
 * **Time.** Moving keep-outs are queried at one time per point. A path without times is checked
-  against the keep-outs where they are at t = 0 (:func:`snapshot_time`).
+  against the keep-outs where they are at t = 0 (:func:`snapshot_time`). A point moving along a
+  segment in time, or holding still from a time on, is checked against moving ellipsoids in closed
+  form by :mod:`.moving` (``moving_segment_values``, ``hold_values``, ``split_moving``).
 
 Densifying polylines (with their times, if given) is :func:`densify_polyline` / :func:`subdivide`.
 The clearances along a densified path become one :class:`ClearanceReport`: the minimum per body and
@@ -35,6 +37,7 @@ from ..errors import InputError
 from .ellipsoid import EllipsoidSet
 from .keepouts import KeepOuts
 from .mesh import MeshKeepOuts
+from .moving import relative_segment_min, subset
 
 Array = np.ndarray
 
@@ -156,13 +159,7 @@ def segment_values(ellipsoids: EllipsoidSet, A, B) -> Array:
         return np.full(len(A), np.inf)
     C = ellipsoids.centers_at(snapshot_time(ellipsoids), 1)[0]
     d0 = A[:, None, :] - C[None]                                 # (S, M, 3)
-    d = np.broadcast_to((B - A)[:, None, :], d0.shape)
-    Pd = np.einsum("mij,nmj->nmi", ellipsoids.P, d)
-    a = np.einsum("nmi,nmi->nm", d, Pd)
-    b = np.einsum("nmi,nmi->nm", d0, Pd)
-    c = np.einsum("nmi,mij,nmj->nm", d0, ellipsoids.P, d0)
-    s = np.clip(np.where(a > 0, -b / np.where(a > 0, a, 1.0), 0.0), 0.0, 1.0)
-    return (c + 2 * s * b + s * s * a - 1.0).min(axis=1)
+    return relative_segment_min(ellipsoids.P, d0, np.broadcast_to((B - A)[:, None, :], d0.shape), 1.0).min(axis=1)
 
 
 def segments_clear(ellipsoids: EllipsoidSet, A, B) -> Array:
@@ -238,7 +235,7 @@ def _split(keepouts) -> tuple[EllipsoidSet, MeshKeepOuts, float]:
 
 
 def _single(ells: EllipsoidSet, i: int) -> EllipsoidSet:
-    return EllipsoidSet(ells.centers[i:i + 1], ells.P[i:i + 1], (ells.names[i],), (ells.motions[i],))
+    return subset(ells, np.arange(len(ells)) == i)
 
 
 # ---------------------------------------------------------------------------- the report
