@@ -1,3 +1,5 @@
+import os
+
 import pytest
 
 from _planning_world import problem
@@ -47,3 +49,14 @@ def test_undeclared_params_are_refused_when_the_file_is_read(tmp_path):
     pr = problem()
     with pytest.raises(InputError, match="params.wheels"):
         registry.make_planner("rrtstar", pr.si, pr.space, wheels=3)
+
+
+def test_load_config_parses_a_file_once_per_version_and_hands_out_copies(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text("name: mine\nplanner: og.RRTConnect\nobjective: path_length\nparams: {range: 0.5}\n")
+    first = registry.load_config(path)
+    first.params["range"] = 99.0                      # a caller's change never reaches the next one
+    assert registry.load_config(path).params == {"range": 0.5}
+    path.write_text("name: mine\nplanner: og.RRTConnect\nobjective: path_length\nparams: {range: 0.25}\n")
+    os.utime(path, ns=(1, 2))                          # a new version: another modification time
+    assert registry.load_config(path).params == {"range": 0.25}

@@ -86,7 +86,7 @@ def test_document_applies_set_grid_and_draws():
     ({"grid": {"planner.options.params.goal_bias": [7]}}, "grid.planner.options.params.goal_bias[0]", "[0, 1]"),
     ({"grid": {"mass_error": [0.1]}}, "grid.mass_error[0]", "issue 10"),
     ({"set": {"planner": "rrtconnect", "planner.options.params.stop_on_first": True}},
-     "set.planner.options.params.stop_on_first", "no setStopOnFirst"),
+     "set.planner.options.params.stop_on_first", "declares no such parameter"),
     ({"sample": {"count": 2, "factors": {"part.mass": {"uniform": [-2, -1]}}}}, "sample.factors.part.mass",
      "greater than or equal to 0"),
     ({"grid": {"seed": [1]}, "repeat": 2}, "repeat", "same run"),

@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from ompl_lqr.sweep.isolation import call, one_line
+from ompl_lqr.sweep.isolation import call, failure_line
 
 STATE = {"touched": False}
 
@@ -40,7 +40,7 @@ def test_fork_returns_the_value_from_another_process():
 def test_exceptions_become_one_line_errors():
     for isolate in ("fork", "none"):
         outcome = call(_boom, None, isolate=isolate)
-        assert (outcome.status, outcome.message) == ("error", "ValueError: first line")
+        assert (outcome.status, outcome.message) == ("error", "ValueError: first line second line")
 
 
 def test_a_run_past_its_timeout_is_killed():
@@ -61,8 +61,8 @@ def test_the_child_state_never_reaches_the_parent():
 
 
 def test_one_line_is_bounded():
-    assert len(one_line(RuntimeError("x" * 1000))) == 300
-    assert one_line(KeyError()) == "KeyError"
+    assert len(failure_line(RuntimeError("x" * 1000))) == 300
+    assert failure_line(KeyError()) == "KeyError"
 
 
 def test_unknown_isolation_is_refused():

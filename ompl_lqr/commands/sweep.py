@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .argtypes import positive_int
+
 
 def add_arguments(parser) -> None:
     parser.add_argument("spec", metavar="SPEC", help="sweep spec YAML file or shipped name (data/sweeps/)")
@@ -16,7 +18,7 @@ def add_arguments(parser) -> None:
     where.add_argument("--serial", action="store_true", help="run in this process, without Ray (debugging, reference)")
     where.add_argument("--address", default=None, metavar="ADDR",
                        help="join this Ray cluster (e.g. auto, or ray://head:10001) instead of starting one")
-    parser.add_argument("--workers", type=int, default=None, metavar="N",
+    parser.add_argument("--workers", type=positive_int, default=None, metavar="N",
                         help="Ray workers (default: one per CPU of the machine or cluster)")
     parser.add_argument("--resume", action="store_true", help="continue the sweep in --out: skip runs that are done")
     parser.add_argument("--keep-runs", action="store_true", help="keep every run's mission files under DIR/runs/")
@@ -25,11 +27,9 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from ..errors import InputError
+    from ..output_dir import check_output_dir
     from ..sweep import SweepSpec, plan, run_sweep
 
-    if args.workers is not None and args.workers < 1:
-        raise InputError("--workers", args.workers, "must be at least 1")
     spec = SweepSpec.load(args.spec)
     design = plan(spec)
     out = Path(args.out) if args.out else Path("out") / "sweeps" / spec.name
@@ -41,6 +41,7 @@ def run(args) -> int:
         if len(design) > 20:
             print(f"  ... {len(design) - 20} more")
         return 0
+    check_output_dir(out)
     quiet = getattr(args, "quiet", False)
     outcome = run_sweep(spec, out, serial=args.serial, workers=args.workers, address=args.address,
                         resume=args.resume, progress=not (quiet or args.no_progress), keep_runs=args.keep_runs,

@@ -13,7 +13,7 @@ objective, ``list_planners()`` the known names; the CLI, the benchmark and Pytho
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 
@@ -52,13 +52,25 @@ def list_planners(directory=None) -> list[str]:
 
 
 def load_config(name_or_path, directory=None) -> PlannerConfig:
-    """A configuration by name (or a YAML file path), validated."""
+    """A configuration by name (or a YAML file path), validated. Parsed once per file version
+    (path, modification time, size): a sweep checks thousands of runs' planners, each read ~10 ms."""
     path = Path(str(name_or_path))
     if path.suffix not in (".yaml", ".yml"):
         path = _dir(directory) / f"{name_or_path}.yaml"
         if not path.is_file():
             raise InputError("planner", name_or_path, f"unknown planner; known: {', '.join(list_planners(directory))}")
-    return parse_config(path)
+    try:
+        stat = path.stat()
+    except OSError:
+        return parse_config(path)          # reports the unreadable file
+    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    if key not in _PARSED:
+        _PARSED[key] = parse_config(path)
+    cfg = _PARSED[key]
+    return replace(cfg, params=dict(cfg.params), space=dict(cfg.space))   # callers may not share the dicts
+
+
+_PARSED: dict = {}
 
 
 def parse_config(path: Path) -> PlannerConfig:

@@ -15,7 +15,6 @@ per run); :meth:`Design.document` rebuilds its document from the base, which a w
 from __future__ import annotations
 
 import itertools
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
@@ -125,10 +124,9 @@ class Design:
     def validate(self) -> None:
         """Build and validate every run's document (and its planner / controller names); the first
         problem is a SceneError naming the spec field that caused it and the value."""
-        checked: set = set()   # planner settings already checked (reading a planner file costs ~10 ms)
         for run in self.runs():
             try:
-                check_document(self.kind, self.document(run), self.base_dir, run.name, checked)
+                check_document(self.kind, self.document(run), self.base_dir, run.name)
             except InputError as exc:
                 raise self._blame(exc, run) from None
 
@@ -167,56 +165,25 @@ def _scaled(value, severity):
     return value
 
 
-def check_document(kind: str, doc: dict, base_dir: str = ".", source: str = "the run", checked: set | None = None) -> Any:
-    """The validated scenario (``mission``) or scene (``plan``) of ``doc``, with its planner (name
-    and parameters) and controller name checked; InputErrors name the field. ``checked``: planner
-    settings known to be good (skipped, and added to)."""
-    from ..control import available_controllers
-
+def check_document(kind: str, doc: dict, base_dir: str = ".", source: str = "the run") -> Any:
+    """The validated scenario (``mission``) or scene (``plan``) of ``doc``: its schema, and the
+    leg's planner (name, parameters) and controller name (:mod:`ompl_lqr.mission.preflight`);
+    InputErrors name the document field."""
     if kind == "mission":
         from ..mission.scenario import Scenario
 
-        parsed = Scenario.from_dict(doc, source)
-        planner, controller = parsed.planner, parsed.controller.name
-    else:
-        from ..scene.scene import Scene
+        return Scenario.from_dict(doc, source)
+    from ..mission.preflight import check_planner
+    from ..scene.scene import Scene
 
-        parsed = Scene.from_dict(doc, base_dir=base_dir, source=source)
-        planner, controller = plan_settings(parsed), None
-    key = json.dumps([planner.name, planner.options.get("params", {})], sort_keys=True, default=str)
-    if checked is None or key not in checked:
-        _check_planner(planner, source)
-        if checked is not None:
-            checked.add(key)
-    if controller is not None and controller not in available_controllers():
-        raise InputError("controller.name", controller,
-                         f"unknown controller; known: {', '.join(available_controllers())} (in {source})")
-    return parsed
-
-
-def _check_planner(settings, source: str) -> None:
-    """The planner's name and its ``options.params``: our planner's against its parameter table,
-    an OMPL planner's names against its setters (their values OMPL checks when it is made)."""
-    from ..planning import parameters, registry
-
-    known = registry.list_planners()
-    if settings.name not in known and not Path(settings.name).is_file():
-        raise InputError("planner.name", settings.name, f"unknown planner; known: {', '.join(known)} (in {source})")
-    config = registry.load_config(settings.name)
-    params = settings.options.get("params", {})
-    if not config.is_ours:
-        from ompl import geometric as og
-
-        cls = getattr(og, config.planner[3:])
-        for key, value in (params if isinstance(params, dict) else {}).items():
-            if not hasattr(cls, registry._camel(key)):
-                raise InputError(f"planner.options.params.{key}", value,
-                                 f"{config.planner} has no {registry._camel(key)}() (in {source})")
-        return
+    scene = Scene.from_dict(doc, base_dir=base_dir, source=source)
     try:
-        parameters.check("planner", params if isinstance(params, dict) else {}, "an LQR-RRT* parameter")
+        check_planner(plan_settings(scene))
+    except SceneError:
+        raise
     except InputError as exc:
-        raise InputError(f"planner.options.params.{exc.field}", exc.value, f"{exc.reason} (in {source})") from None
+        raise InputError(exc.field, exc.value, f"{exc.reason} (in {source})") from None
+    return scene
 
 
 def plan_settings(scene):

@@ -29,20 +29,22 @@ class Outcome:
     message: str = ""
 
 
-def one_line(exc: BaseException) -> str:
-    """``Type: first line of the message`` (at most 300 characters)."""
-    text = str(exc).strip().splitlines()
-    line = f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+def failure_line(exc: BaseException) -> str:
+    """``Type: the message on one line`` (:func:`ompl_lqr.errors.one_line`), at most 300 characters."""
+    from ..errors import one_line as message
+
+    text = message(exc)
+    line = type(exc).__name__ if text == type(exc).__name__ else f"{type(exc).__name__}: {text}"
     return line if len(line) <= 300 else line[:297] + "..."
 
 
 def call(fn: Callable[[Any], Any], arg, *, isolate: str = "fork", timeout: float | None = None) -> Outcome:
-    """``fn(arg)`` as an :class:`Outcome`; exceptions become ``error`` with :func:`one_line`."""
+    """``fn(arg)`` as an :class:`Outcome`; exceptions become ``error`` with :func:`failure_line`."""
     if isolate == "none":
         try:
             return Outcome("ok", fn(arg))
         except Exception as exc:  # a run's failure is a row, not the end of the sweep
-            return Outcome("error", message=one_line(exc))
+            return Outcome("error", message=failure_line(exc))
     if isolate != "fork":
         raise ValueError(f"isolate must be one of {ISOLATIONS}, got {isolate!r}")
     ctx = multiprocessing.get_context("fork")
@@ -70,7 +72,7 @@ def _child(conn, fn, arg) -> None:
     try:
         result = ("ok", fn(arg))
     except BaseException as exc:  # everything, KeyboardInterrupt included, goes back as one line
-        result = ("error", one_line(exc))
+        result = ("error", failure_line(exc))
     try:
         conn.send(result)
     finally:

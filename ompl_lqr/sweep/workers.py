@@ -24,7 +24,7 @@ import numpy as np
 
 from . import metrics as mx
 from .design import Design, Run, check_document, plan_settings
-from .isolation import Outcome, call, one_line
+from .isolation import Outcome, call, failure_line
 
 
 class Worker:
@@ -42,7 +42,7 @@ class Worker:
         try:
             self.prepare(run)
         except Exception as exc:  # a run that cannot even be set up is an error row
-            outcome = Outcome("error", message=one_line(exc))
+            outcome = Outcome("error", message=failure_line(exc))
         else:
             outcome = call(self.execute, run, isolate=self.design.spec.isolate, timeout=self.design.spec.timeout_s)
         if outcome.status == "ok":
