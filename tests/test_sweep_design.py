@@ -129,12 +129,14 @@ def test_a_bad_case_is_blamed_on_its_field(level, field):
     assert exc.value.field == field, str(exc.value)
 
 
-@pytest.mark.parametrize("level", [{"case": "c"}, {"case": "", "set": {"a.b": 1}}, {"case": "c", "set": {}},
-                                   {"case": "c", "set": {"a.b": 1}, "extra": 1}])
-def test_a_malformed_case_is_refused(level):
+@pytest.mark.parametrize("level, field", [({"case": "c"}, "grid.controller[0].set"),
+                                          ({"case": "", "set": {"a.b": 1}}, "grid.controller[0].case"),
+                                          ({"case": "c", "set": {}}, "grid.controller[0].set"),
+                                          ({"case": "c", "set": {"a.b": 1}, "extra": 1}, "grid.controller[0].extra")])
+def test_a_malformed_case_is_refused(level, field):
     with pytest.raises(SceneError) as exc:
         SweepSpec.from_dict({"name": "d", "base": "pyramid_assembly", "grid": {"controller": [level]}})
-    assert exc.value.field == "grid" and "case" in str(exc.value)
+    assert exc.value.field == field and "case" in str(exc.value)
 
 
 def test_seed_fields_get_the_run_seed():

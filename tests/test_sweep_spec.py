@@ -48,7 +48,7 @@ BAD = [
     ({"name": "has space"}, "name"),
     ({"repeat": 0}, "repeat"),
     ({"grid": {"controller": []}}, "grid.controller"),
-    ({"grid": {"controller": ["lqr", "lqr"]}}, "grid"),
+    ({"grid": {"controller": ["lqr", "lqr"]}}, "grid.controller[1]"),
     ({"sample": {"count": 2, "factors": {}}}, "sample.factors"),
     ({"sample": {"count": 2, "factors": {"x.y": {"uniform": [1, 0]}}}}, "sample.factors.x.y"),
     ({"sample": {"count": 2, "factors": {"x.y": {"uniform": [0, 1], "normal": [0, 1]}}}}, "sample.factors.x.y"),

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from .. import resources
 from ..errors import SceneError
@@ -114,22 +114,6 @@ class SweepSpec(Spec):
     timeout_s: Positive | None = None
     isolate: Literal["fork", "none"] = "fork"
 
-    @field_validator("grid")
-    @classmethod
-    def _levels(cls, grid: dict) -> dict:
-        """Cases well formed; no level (or case label) twice."""
-        for key, levels in grid.items():
-            for i, level in enumerate(levels):
-                if isinstance(level, dict) and "case" in level:
-                    if set(level) != {"case", "set"} or not isinstance(level["case"], str) or not level["case"] \
-                            or not isinstance(level["set"], dict) or not level["set"]:
-                        raise ValueError(f"{key}[{i}]: a case is {{case: <label>, set: {{factor or path: value, ...}}}}")
-            seen = [repr(level_label(v)) for v in levels]
-            twice = sorted({s for s in seen if seen.count(s) > 1})
-            if twice:
-                raise ValueError(f"{key}: level {twice[0]} is given more than once")
-        return grid
-
     @property
     def cells(self) -> int:
         """Grid cells (1 without a grid)."""
@@ -153,7 +137,24 @@ class SweepSpec(Spec):
         return spec
 
     def _check_factors(self, source: str) -> None:
-        """Each factor in one place; a bounded number of runs."""
+        """Cases well formed, no grid level twice, each factor in one place, a bounded number of runs."""
+        for key, levels in self.grid.items():
+            labels = []
+            for i, level in enumerate(levels):
+                where = f"grid.{key}[{i}]"
+                if is_case(level):
+                    for extra in sorted(set(level) - {"case", "set"}):
+                        raise SceneError(f"{where}.{extra}", level[extra], "a case has only case (its label) and set "
+                                         f"(in {source})")
+                    if not isinstance(level["case"], str) or not level["case"]:
+                        raise SceneError(f"{where}.case", level["case"], f"a case's label is a non-empty text (in {source})")
+                    if not isinstance(level.get("set"), dict) or not level["set"]:
+                        raise SceneError(f"{where}.set", level.get("set"), "a case sets a mapping of factors or "
+                                         f"paths to values (in {source})")
+                label = repr(level_label(level))
+                if label in labels:
+                    raise SceneError(where, level_label(level), f"this level is given more than once (in {source})")
+                labels.append(label)
         places = {"set": self.set, "grid": self.grid, "sample.factors": self.sample.factors if self.sample else {}}
         seen: dict[str, str] = {}
         for where, keys in places.items():
