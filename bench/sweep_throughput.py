@@ -35,12 +35,13 @@ def main(spec_name: str, workers: int, out: Path) -> None:
     print(f"spec {spec.name}: {spec.run_count} runs; load average at start {load0[0]:.2f}, "
           f"at end {os.getloadavg()[0]:.2f}\n")
     print("| executor | workers | wall [s] | of which start [s] | runs/min | runs/min after the start | "
-          "median run wall [s] | success |\n|---|---|---|---|---|---|---|---|")
+          "median run wall [s] | median run CPU [s] | success |\n|---|---|---|---|---|---|---|---|---|")
     for mode, (o, rows) in results.items():
         walls = [r["wall_time_s"] for r in rows]
         start = getattr(o, "startup_s", 0.0)
         print(f"| {mode} | {o.workers} | {o.wall_time_s:.1f} | {start:.1f} | {60 * len(rows) / o.wall_time_s:.2f} | "
-              f"{60 * len(rows) / (o.wall_time_s - start):.2f} | {np.median(walls):.1f} | {o.counts['ok']}/{len(rows)} |")
+              f"{60 * len(rows) / (o.wall_time_s - start):.2f} | {np.median(walls):.1f} | "
+              f"{np.median([r.get('cpu_time_s') or np.nan for r in rows]):.1f} | {o.counts['ok']}/{len(rows)} |")
     (s, _), (r, _) = results["serial"], results["ray"]
     ratio = s.wall_time_s / r.wall_time_s
     steady = (s.wall_time_s - getattr(s, "startup_s", 0.0)) / (r.wall_time_s - getattr(r, "startup_s", 0.0))

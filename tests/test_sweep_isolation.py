@@ -68,3 +68,16 @@ def test_one_line_is_bounded():
 def test_unknown_isolation_is_refused():
     with pytest.raises(ValueError, match="isolate"):
         call(_pid, None, isolate="thread")
+
+
+def _spin(seconds):
+    end = time.process_time() + seconds
+    while time.process_time() < end:
+        pass
+    return "spun"
+
+
+def test_the_childs_cpu_time_is_measured():
+    outcome = call(_spin, 0.3)
+    assert outcome.value == "spun" and outcome.cpu_s >= 0.25
+    assert call(_pid, None).cpu_s < outcome.cpu_s

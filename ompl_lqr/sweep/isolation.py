@@ -15,6 +15,7 @@ native library) is an "error" row, and the worker lives on. Cost: one fork of a 
 from __future__ import annotations
 
 import multiprocessing
+import resource
 import signal
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -27,6 +28,7 @@ class Outcome:
     status: str            # ok | error | timeout
     value: Any = None
     message: str = ""
+    cpu_s: float | None = None   # CPU time the forked child used (user + system) [s]
 
 
 def failure_line(exc: BaseException) -> str:
@@ -49,23 +51,32 @@ def call(fn: Callable[[Any], Any], arg, *, isolate: str = "fork", timeout: float
         raise ValueError(f"isolate must be one of {ISOLATIONS}, got {isolate!r}")
     ctx = multiprocessing.get_context("fork")
     receive, send = ctx.Pipe(duplex=False)
+    before = _children_cpu()
     child = ctx.Process(target=_child, args=(send, fn, arg), daemon=True)
     child.start()
     send.close()
     try:
         if not receive.poll(timeout):
-            return Outcome("timeout", message=f"still running after {timeout:g} s: killed")
-        try:
-            status, payload = receive.recv()
-        except EOFError:
-            child.join(5.0)
-            return Outcome("error", message=_death(child.exitcode))
-        return Outcome("ok", payload) if status == "ok" else Outcome("error", message=payload)
+            outcome = Outcome("timeout", message=f"still running after {timeout:g} s: killed")
+        else:
+            try:
+                status, payload = receive.recv()
+                outcome = Outcome("ok", payload) if status == "ok" else Outcome("error", message=payload)
+            except EOFError:
+                child.join(5.0)
+                outcome = Outcome("error", message=_death(child.exitcode))
     finally:
         if child.is_alive():
             child.kill()
         child.join()
         receive.close()
+    outcome.cpu_s = _children_cpu() - before   # the worker forks one child at a time
+    return outcome
+
+
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def _child(conn, fn, arg) -> None:

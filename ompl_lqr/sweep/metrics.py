@@ -29,6 +29,8 @@ COMMON = (
     Column("status", "str", "ok (succeeded) | failed (ran, did not succeed) | timeout | error"),
     Column("message", "str", "why, in one line, when not ok"),
     Column("wall_time_s", "float", "the run's wall time [s]", timing=True),
+    Column("cpu_time_s", "float", "CPU time of the run's process [s] (isolate: fork; its cost on an idle core)",
+           timing=True),
     Column("worker", "str", "host:pid of the worker that ran it", timing=True),
 )
 

@@ -59,6 +59,10 @@ def write_report(out: str | Path) -> Path | None:
     spec = yaml.safe_load((out / "spec.yaml").read_text()) if (out / "spec.yaml").is_file() else {}
     versions = json.loads((out / "versions.json").read_text()) if (out / "versions.json").is_file() else {}
     ok = [s == "ok" for s in rows["status"]]
+    for name, kind in list(factors.items()):   # a vector factor (a start error, an impulse) by its length
+        if kind == "floats":
+            rows[f"norm({name})"] = [None if v is None else float(np.linalg.norm(v)) for v in rows[name]]
+            factors[f"norm({name})"] = "float"
     figures = out / "figures"
     text = [f"# Sweep {spec.get('name', out.name)}", ""]
     if spec.get("description"):
@@ -130,8 +134,9 @@ def _clearance(rows, figures) -> list[str]:
     plot_clearance(bodies, figures / "clearance.png")
     v = np.asarray(values, float)
     return ["## Clearance", "", "![clearance](figures/clearance.png)", "",
-            f"Smallest clearance per run: min {v.min():.3f} m, 5th percentile {np.percentile(v, 5):.3f} m, "
-            f"median {np.median(v):.3f} m; {int(np.count_nonzero(v < 0))} of {v.size} runs below 0.", ""]
+            f"Smallest clearance per run: min {v.min():.4f} m, 5th percentile {np.percentile(v, 5):.4f} m, "
+            f"median {np.median(v):.4f} m, max {v.max():.4f} m; {int(np.count_nonzero(v < 0))} of {v.size} runs "
+            "below 0.", ""]
 
 
 def _solve_times(rows, factors, figures, spec) -> list[str]:

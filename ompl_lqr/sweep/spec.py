@@ -188,7 +188,8 @@ class SweepSpec(Spec):
         return cls.from_yaml(shipped)
 
     def to_dict(self) -> dict:
-        return self.model_dump(mode="json", exclude_defaults=False)
+        """The spec as a mapping (what ``spec.yaml`` holds): every field, the unset optional ones left out."""
+        return self.model_dump(mode="json", exclude_none=True)
 
 
 def is_case(level) -> bool:

@@ -50,7 +50,7 @@ class Worker:
             row.update(metrics, status="ok" if metrics.get("success") else "failed", message=failure)
         else:
             row.update(status=outcome.status, message=outcome.message)
-        row.update(wall_time_s=time.perf_counter() - start, worker=self.where)
+        row.update(wall_time_s=time.perf_counter() - start, cpu_time_s=outcome.cpu_s, worker=self.where)
         return row
 
     def prepare(self, run: Run) -> None:

@@ -36,10 +36,13 @@ def plot_success_by_factor(stats: dict, out: str | Path) -> Path:
 def plot_clearance(clearances: dict, out: str | Path) -> Path:
     """Histograms of the per-run smallest clearance, one per body. ``clearances``: name -> values [m]."""
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
-    for name, values in clearances.items():
-        values = np.asarray([v for v in values if v is not None and np.isfinite(v)], float)
+    kept = {name: np.asarray([v for v in values if v is not None and np.isfinite(v)], float)
+            for name, values in clearances.items()}
+    every = np.concatenate([v for v in kept.values() if v.size] or [np.zeros(1)])
+    edges = np.histogram_bin_edges(every, bins=min(40, max(10, every.size // 5)))   # one set of bins for all
+    for name, values in kept.items():
         if values.size:
-            ax.hist(values, bins=min(30, max(5, values.size // 3)), alpha=0.55, label=name)
+            ax.hist(values, bins=edges, alpha=0.55, label=name)
     ax.axvline(0.0, color="#c44e52", lw=1.0)
     ax.set_xlabel("smallest clearance in the run [m]")
     ax.set_ylabel("runs")
