@@ -1,6 +1,7 @@
 # The issue's Monte-Carlo: the 2-part assembly with the plant's masses and inertias +-20 % off the
 # controller's model, 1 cm / 1 deg state-estimate noise and random impulse disturbances, 200 runs.
-# Needs issue 10's faults: section (until it lands, the sweep refuses it naming the field).
+# Needs issue 10's faults: section (until it lands, the sweep refuses it naming the field); the
+# planner runs issue 10's iteration budget per leg (reproducible on any load).
 name: two_part_mismatch
 description: 2-part assembly, plant vs controller mass and inertia +-20 %, 1 cm / 1 deg noise, random impulses
 kind: mission
@@ -9,8 +10,6 @@ seed: 4
 seed_fields: [faults.seed]          # each run its own noise stream
 set:
   parts: 2
-  planner.time_per_leg: 30.0
-  planner.options.params.stop_on_first: true
   position_noise: 0.01              # m
   attitude_noise: 0.01745           # rad (1 deg)
   faults.impulse.every: 20.0        # an impulse every 20 s of mission time ...

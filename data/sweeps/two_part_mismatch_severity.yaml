@@ -1,7 +1,7 @@
 # Where does the 2-part assembly stop succeeding? two_part_mismatch.yaml's model errors and
 # impulses scaled by `severity` (1 = +-20 % mass and inertia, 0.05 N s impulses), 40 runs per level;
 # the report's "Where success drops below 95 %" reads the answer off the severity column.
-# Needs issue 10's faults: section.
+# Needs issue 10's faults: section; the planner runs issue 10's iteration budget per leg.
 name: two_part_mismatch_severity
 description: two_part_mismatch at severities 0.5-4 (40 runs each)
 kind: mission
@@ -10,8 +10,6 @@ seed: 6
 seed_fields: [faults.seed]
 set:
   parts: 2
-  planner.time_per_leg: 30.0
-  planner.options.params.stop_on_first: true
   position_noise: 0.01
   attitude_noise: 0.01745
   faults.impulse.every: 20.0
