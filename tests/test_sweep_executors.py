@@ -35,3 +35,29 @@ def test_workers_must_be_positive():
 
     with pytest.raises(InputError, match="--workers"):
         RayExecutor(ProbeWorker, workers=0)
+
+
+def test_an_address_nobody_answers_is_refused_at_once():
+    import socket
+
+    from ompl_lqr.errors import InputError
+
+    with socket.socket() as s:            # a port that was free a moment ago: nothing listens there
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(InputError, match="nothing answers"):
+        RayExecutor(ProbeWorker, address=f"127.0.0.1:{port}")
+
+
+@pytest.mark.slow
+def test_workers_that_cannot_start_are_an_error_not_a_hang():
+    import ray
+
+    from ompl_lqr.errors import OmplLqrError
+
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)   # one CPU: a second worker never starts
+    try:
+        with pytest.raises(OmplLqrError, match="did not all start within 3 s"):
+            RayExecutor(ProbeWorker, workers=2, start_timeout=3)
+    finally:
+        ray.shutdown()

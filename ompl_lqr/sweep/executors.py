@@ -59,18 +59,21 @@ class RayExecutor:
     a busy actor while another idles (the ~2 ms round trip is nothing against seconds of mission);
     2 or more keep an actor busy through the round trip, for sub-second tasks. Without ``address`` a local Ray instance is started with
     ``workers`` CPUs (default: this machine's); with one, the cluster's CPUs set the default.
-    The constructor returns once every actor has built its worker. An actor that dies is
+    The constructor returns once every actor has built its worker (or raises after
+    ``start_timeout`` seconds, e.g. when the cluster's CPUs are busy). An actor that dies is
     restarted by Ray; the tasks it held come back through ``on_error``."""
 
     name = "ray"
 
     def __init__(self, factory: Callable[..., Any], *args, workers: int | None = None, address: str | None = None,
-                 queue: int = 1, log_to_driver: bool = False, **kwargs):
+                 queue: int = 1, log_to_driver: bool = False, start_timeout: float = 600.0, **kwargs):
         ray = _import_ray()
         if workers is not None and int(workers) < 1:
             raise InputError("--workers", workers, "must be at least 1")
         self._started = False
         if not ray.is_initialized():
+            if address:
+                _check_reachable(address)
             try:
                 ray.init(address=address, num_cpus=None if address else (workers or os.cpu_count()),
                          include_dashboard=False, log_to_driver=log_to_driver,
@@ -85,10 +88,15 @@ class RayExecutor:
         actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=0)(_Actor)
         self.actors = [actor.remote(factory, args, kwargs) for _ in range(self.workers)]
         try:   # every worker built (its process started, the code imported) before the first task
-            ray.get([a.ready.remote() for a in self.actors])
+            ray.get([a.ready.remote() for a in self.actors], timeout=start_timeout)
         except ray.exceptions.RayActorError as exc:
             self.close()
             raise OmplLqrError(f"Ray: a worker could not start ({_ray_message(exc)})") from None
+        except ray.exceptions.GetTimeoutError:
+            free = ray.available_resources().get("CPU", 0)
+            self.close()
+            raise OmplLqrError(f"Ray: {self.workers} workers did not all start within {start_timeout:g} s (the "
+                               f"cluster has {cpus} CPUs, {free:g} free now: are they busy with other jobs?)") from None
 
     def map(self, tasks: Iterable, on_error: Callable[[Any, str], Any] | None = None) -> Iterator:
         """Results as they finish; a task whose actor died or raised gives ``on_error(task, message)``
@@ -132,6 +140,21 @@ class RayExecutor:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _check_reachable(address: str, timeout: float = 5.0) -> None:
+    """A ``host:port`` (or ``ray://host:port``) address must answer at once: Ray itself retries an
+    unreachable head for minutes before it gives up. ``auto`` and other forms go to Ray."""
+    import socket
+
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise InputError("--address", address, f"nothing answers there ({exc.strerror or exc}); is the Ray head "
+                         "running (ray start --head)?") from None
 
 
 def _import_ray():
