@@ -114,11 +114,30 @@ def test_time_limit_gives_timeout_status(plant, reference):
     assert np.all(np.isfinite(u)) and LIMITS.contains(u)
 
 
+def test_wall_clock_guard_inside_the_solver_returns_its_iterate_or_the_fallback(plant, reference):
+    """ipopt stopped by its own max_wall_time (the real-time guard): the step is a flagged
+    "timeout" that still flies a bounded input: the iterate if it meets the constraints, else the
+    fallback; a solver that finishes inside the guard is not flagged."""
+    ctrl = controller("nmpc-ipopt", plant, max_time=1e-4)
+    ctrl.reset(reference, np.zeros(6))
+    u, info = ctrl.step(0.0, np.zeros(6))
+    assert info.status == "timeout" and "time_guard" in info.flags and "WallTime" in info.message
+    assert ("best_iterate" in info.flags) != any(f in info.flags for f in ("shifted_plan", "lqr"))
+    assert np.all(np.isfinite(u)) and LIMITS.contains(u)
+    relaxed = controller("nmpc-ipopt", plant, max_time=30.0)
+    relaxed.reset(reference, np.zeros(6))
+    _, info = relaxed.step(0.0, np.zeros(6))
+    assert info.status == "ok" and "time_guard" not in info.flags
+
+
 def test_warm_start_is_the_shifted_solution(plant, reference):
     ctrl = controller("nmpc-ms", plant)
     x0 = np.zeros(6)
     ctrl.reset(reference, x0)
     u, info = ctrl.step(0.0, x0)
+    # the plan it reports (what the simulator flies when a later step misses its deadline)
+    np.testing.assert_array_equal(info.planned_inputs, np.clip(ctrl.plan, LIMITS.lower, LIMITS.upper))
+    np.testing.assert_array_equal(info.planned_inputs[0], u)
     w = ctrl.w.copy()
     guess = ctrl.initial_guess(x0, *ctrl.parameter(0.1, x0)[1:])
     nlp = ctrl.nlp

@@ -46,7 +46,7 @@ def check_planner(settings) -> None:
     if cfg.is_ours:
         _prefixed("planner.options.params", lambda: _check_ours(parameters, params))
     else:
-        ompl_params.check(cfg.planner[3:], params, "planner.options.params")
+        ompl_params.check(cfg.planner[3:], params, "planner.options.params", module=cfg.planner[:2])
     space = {k: v for k, v in problem.items() if k not in PROBLEM_OPTIONS}
     _prefixed("planner.options.problem",
               lambda: parameters.check("space", space, "an LQRSpace setting or a problem option "

@@ -96,6 +96,14 @@ DECLARATIONS: dict[str, dict[str, Declared]] = {
     },
 }
 
+# OMPL's control planners (``oc.<Class>``, the kinodynamic problem): control RRT declares these two
+# (src/ompl/control/planners/rrt/src/RRT.cpp); control EST and KPIECE1 declare none the bindings set.
+CONTROL_DECLARATIONS: dict[str, dict[str, Declared]] = {
+    "RRT": {"goal_bias": _GOAL_BIAS, "intermediate_states": _INTERMEDIATE},
+    "EST": {},
+    "KPIECE1": {},
+}
+
 # Declared, but the wheel's bindings do not expose the setter: refused with that reason.
 UNBOUND = {("BFMT", "balanced"), ("BFMT", "optimality")}
 
@@ -103,12 +111,13 @@ _DECLARED: dict[str, dict[str, str]] = {}
 _PROBES: list = []   # probe planners stay alive: destroying some (og.AORRTC) crashes the 2.0.1 wheel
 
 
-def declared(planner_class: str) -> dict[str, str]:
+def declared(planner_class: str, module: str = "og") -> dict[str, str]:
     """Name -> default value (as OMPL prints it) of every parameter the installed OMPL declares for
-    ``og.<planner_class>``, read from ``printSettings()`` of an instance on a 1-D probe space."""
-    if planner_class not in _DECLARED:
+    ``<module>.<planner_class>`` (module ``og`` or ``oc``), read from ``printSettings()`` of an
+    instance on a 1-D probe space (a 1-D control space for ``oc``)."""
+    key = f"{module}.{planner_class}"
+    if key not in _DECLARED:
         from ompl import base as ob
-        from ompl import geometric as og
         from ompl import util as ou
 
         space = ob.RealVectorStateSpace(1)
@@ -116,36 +125,48 @@ def declared(planner_class: str) -> dict[str, str]:
         bounds.setLow(0.0)
         bounds.setHigh(1.0)
         space.setBounds(bounds)
-        si = ob.SpaceInformation(space)
+        if module == "oc":
+            from ompl import control as oc
+
+            controls = oc.RealVectorControlSpace(space, 1)
+            controls.setBounds(bounds)
+            si = oc.SpaceInformation(space, controls)
+            cls = getattr(oc, planner_class)
+        else:
+            from ompl import geometric as og
+
+            si, controls = ob.SpaceInformation(space), None
+            cls = getattr(og, planner_class)
         level = ou.getLogLevel()
         ou.setLogLevel(ou.LOG_ERROR)   # some getters warn that their option is obsolete
         try:
-            planner = getattr(og, planner_class)(si)
+            planner = cls(si)
             text = planner.printSettings()
         finally:
             ou.setLogLevel(level)
-        _PROBES.append((space, si, planner))
-        _DECLARED[planner_class] = dict(line.split(" = ", 1) for line in text.splitlines() if " = " in line)
-    return _DECLARED[planner_class]
+        _PROBES.append((space, controls, si, planner))
+        _DECLARED[key] = dict(line.split(" = ", 1) for line in text.splitlines() if " = " in line)
+    return _DECLARED[key]
 
 
-def check(planner_class: str, params: dict, where: str = "params") -> dict:
-    """``params`` checked against og.<planner_class>'s declared parameters: names, types, ranges.
-    Returns name -> (setter, value); InputError(``where.name``, value, reason) otherwise."""
-    names = declared(planner_class)
-    table = DECLARATIONS.get(planner_class, {})
+def check(planner_class: str, params: dict, where: str = "params", module: str = "og") -> dict:
+    """``params`` checked against <module>.<planner_class>'s declared parameters: names, types,
+    ranges. Returns name -> (setter, value); InputError(``where.name``, value, reason) otherwise."""
+    names = declared(planner_class, module)
+    table = (CONTROL_DECLARATIONS if module == "oc" else DECLARATIONS).get(planner_class, {})
+    label = f"{module}.{planner_class}"
     out = {}
     for key, value in params.items():
         field = f"{where}.{key}"
         if key not in names:
             known = ", ".join(sorted(names)) or "none"
-            raise InputError(field, value, f"og.{planner_class} declares no such parameter; it declares: {known}")
+            raise InputError(field, value, f"{label} declares no such parameter; it declares: {known}")
         row = table.get(key)
         if row is None:
-            raise InputError(field, value, f"og.{planner_class} declares it, but ompl_lqr does not know its "
+            raise InputError(field, value, f"{label} declares it, but ompl_lqr does not know its "
                                            "setter (planning/ompl_params.py DECLARATIONS)")
         if (planner_class, key) in UNBOUND:
-            raise InputError(field, value, f"og.{planner_class} declares it, but the OMPL Python bindings do not "
+            raise InputError(field, value, f"{label} declares it, but the OMPL Python bindings do not "
                                            f"expose its setter {row.setter}()")
         out[key] = (row.setter, check_value(row, value, field, planner_class))
     return out

@@ -30,7 +30,7 @@ from ompl import base as ob
 
 from ..errors import OmplLqrError
 from ..trajectory import Trajectory
-from . import parameters, solution, steering
+from . import guide, parameters, solution, steering
 from .goal import GoalTarget
 from .sampling import Turn
 from .space import LQRSpace
@@ -93,6 +93,9 @@ class LQRRRTstar(ob.Planner):
         self._keep_states: list = []   # OMPL states referenced by reported paths / planner data
         self._goal_x = None
         self._turn = None              # a sampling.Turn when the start and goal attitudes differ
+        self._goal_rest = False        # the goal is a rest target of the linear steer (connect_to_goal's bound)
+        self._guide = None             # a guide.Guide (corridor guidance) once searched
+        self._guide_searched = False
         self.rng = np.random.default_rng(self.seed)
 
     def clear(self) -> None:
@@ -126,8 +129,10 @@ class LQRRRTstar(ob.Planner):
         if self._goal_x is not None and self.rng.random() < self.goal_bias:
             return self._goal_x.copy()
         x = self.rng.uniform(*self._box)
-        if self._turn is not None and self.rng.random() < self.interpolated_attitude:
-            idx = self.space.attitude_indices
+        idx = self.space.attitude_indices
+        if self._guide is not None and self.rng.random() < self.corridor_bias:   # near the corridor (.guide)
+            self._guide.place(x, self.rng, self.attitude_band, self._box[0][idx], self._box[1][idx])
+        elif self._turn is not None and self.rng.random() < self.interpolated_attitude:
             x[idx] = self._turn.attitude(x, self.checker.position_indices, self.attitude_band, self.rng,
                                          self.space.low[idx], self.space.high[idx])
         if not self.sample_rates:  # rest targets: equilibria, so an LQR steer can reach them
@@ -246,15 +251,21 @@ class LQRRRTstar(ob.Planner):
             return 0
         cand = cand[np.argsort(-gain[gain > 0])[: self.max_candidates]]
         m = cand.size
-        locs = [self.space.local(x) for x in self.nodes.X[cand]]
-        out = self.space.steer_many(np.repeat(x_new[None], m, 0), self.nodes.X[cand], locs, self.space.connect_budget)
+        sp = self.space
+        if sp.steer_model == "linear":   # each node's LQR entry is stored in the tree
+            out = sp.steer_linear(np.repeat(x_new[None], m, 0), self.nodes.X[cand], self.nodes.entry[cand], sp.connect_budget)
+        else:
+            locs = [sp.local(x) for x in self.nodes.X[cand]]
+            out = sp.steer_many(np.repeat(x_new[None], m, 0), self.nodes.X[cand], locs, sp.connect_budget)
         new_cost = c_new + out.cost
         better = out.feasible() & (new_cost < self.nodes.cost[cand])
         if not better.any():
             return 0
-        better &= self.collision_free(out.states, self.nodes.time(i_new), out.steps)
+        rows = np.flatnonzero(better)
+        free = self.collision_free(out.trajectories(rows), self.nodes.time(i_new), np.asarray(out.steps)[rows])
+        rows = rows[free]   # only these rows are materialised
         count = 0
-        for k in np.flatnonzero(better):
+        for k in rows:
             j = int(cand[k])
             if new_cost[k] >= self.nodes.cost[j]:
                 continue
@@ -303,9 +314,13 @@ class LQRRRTstar(ob.Planner):
         collision-free and beats the best solution. Returns the new node or -1."""
         if self._goal_x is None or self._goal_loc is None:
             return -1
+        best = self.nodes.best_goal_cost()
+        if self._goal_rest and best < math.inf and self.nodes.cost[i] + (1.0 - self.space.reach_tolerance - 1e-6) * \
+                float(self.space.cost_to_go(self.nodes.X[i][None], self._goal_x, self._goal_loc)[0]) >= best:
+            return -1   # exact: a linear steer that reaches a rest target costs >= (1 - tol) V_0
         out = self.space.steer_many(self.nodes.X[i][None], self._goal_x[None], self._goal_loc, self.space.connect_budget)
         total = self.nodes.cost[i] + float(out.cost[0])
-        if not out.feasible()[0] or total >= self.nodes.best_goal_cost():
+        if not out.feasible()[0] or total >= best:
             return -1
         xs, us = out.trajectory(0)
         if not self.collision_free(xs[None], self.nodes.time(i))[0]:
@@ -335,6 +350,9 @@ class LQRRRTstar(ob.Planner):
     def _goal_setup(self, goal, si) -> None:
         self._goal = GoalTarget(goal, si, self.space)
         self._goal_x, self._goal_loc = self._goal.x, self._goal.local
+        forms = self.space.entry(self._goal_loc.entry).forms if self._goal_loc is not None and \
+            self.space.steer_model == "linear" and self.space.is_entry(self._goal_loc) else None
+        self._goal_rest = forms is not None and not ((self._goal_x - forms.x_op) @ forms.drift).any()
 
     def _check_goal(self, i: int) -> None:
         self.nodes.at_goal[i], self.nodes.goal_distance[i] = self._goal.test(self.nodes.X[i])
@@ -388,6 +406,11 @@ class LQRRRTstar(ob.Planner):
         # turns beyond the band: a share of the samples follows the interpolated attitude (.sampling)
         self._turn = Turn.between(self.nodes.X[0], self._goal_x, self.space.attitude_indices,
                                   self.checker.position_indices, self.attitude_band, self.interpolated_attitude)
+        if not self._guide_searched and (self.corridor_bias > 0 or self.corridor_seed):
+            self._guide_searched = True       # once per tree: the corridor search and the seeded chain
+            self._guide = guide.build_guide(self, stop=ptc)
+            if self._guide is not None and self.corridor_seed:
+                guide.seed_tree(self, self._guide)
         reported = self.best_cost
         while not ptc():
             self.iterate()
