@@ -73,3 +73,34 @@ def test_not_a_log(tmp_path):
     p.write_text("hello\n")
     with pytest.raises(OmplLqrError, match="not an OMPL benchmark log"):
         arena_log.read_log(p)
+
+
+def test_merged_log_holds_every_part_s_runs_in_order(log_file, tmp_path):
+    from ompl.tools import readBenchmarkLog
+
+    doc = arena_log.read_log(log_file)
+    parts = []
+    for k in range(2):          # two one-run logs, as two benchmark workers write them
+        one = arena_log.read_log(log_file)
+        for block in one.planners:
+            block.runs = [block.runs[k]]
+            block.progress = [block.progress[k]] if block.progress else []
+        one.header = [line.replace("2 runs per planner", "1 runs per planner") for line in one.header]
+        parts.append(arena_log.write_log(one, tmp_path / f"part{k}.log"))
+    merged = arena_log.read_log(arena_log.merge_logs(parts, tmp_path / "merged.log"))
+    assert [(b.name, b.common, b.properties, b.runs, b.progress) for b in merged.planners] == \
+        [(b.name, b.common, b.properties, b.runs, b.progress) for b in doc.planners]
+    assert "2 runs per planner" in merged.header
+    db = tmp_path / "merged.db"
+    readBenchmarkLog(str(db), [str(tmp_path / "merged.log")], False)
+    con = sqlite3.connect(str(db))
+    assert con.execute("SELECT count(*) FROM runs").fetchone()[0] == 4
+    assert con.execute("SELECT runcount FROM experiments").fetchone()[0] == 2
+    con.close()
+
+    other = arena_log.read_log(parts[1])
+    other.planners = other.planners[:1]
+    other.header = [line.replace("2 planners", "1 planners") for line in other.header]
+    arena_log.write_log(other, tmp_path / "other.log")
+    with pytest.raises(OmplLqrError, match="differ"):
+        arena_log.merge_logs([parts[0], tmp_path / "other.log"], tmp_path / "bad.log")

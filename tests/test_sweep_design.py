@@ -84,7 +84,8 @@ def test_document_applies_set_grid_and_draws():
     ({"set": {"parts": 40}}, "set.parts", "1..10"),
     ({"grid": {"controller.horizon": [10, 0]}}, "grid.controller.horizon[1]", "greater than or equal to 1"),
     ({"grid": {"planner.options.params.goal_bias": [7]}}, "grid.planner.options.params.goal_bias[0]", "[0, 1]"),
-    ({"grid": {"mass_error": [0.1]}}, "grid.mass_error[0]", "issue 10"),
+    ({"grid": {"mass_error": [0.1, -1.5]}}, "grid.mass_error[1]", "greater than -1"),
+    ({"set": {"position_noise": -0.01}}, "set.position_noise", "greater than or equal to 0"),
     ({"set": {"planner": "rrtconnect", "planner.options.params.stop_on_first": True}},
      "set.planner.options.params.stop_on_first", "declares no such parameter"),
     ({"sample": {"count": 2, "factors": {"part.mass": {"uniform": [-2, -1]}}}}, "sample.factors.part.mass",
@@ -144,6 +145,9 @@ def test_seed_fields_get_the_run_seed():
     runs = list(d.runs())
     assert [d.document(r)["planner"]["options"]["params"]["seed"] for r in runs] == [r.seed for r in runs]
     d.validate()
+    faults = design(repeat=2, seed_fields=["faults.seed"])
+    faults.validate()
+    assert [faults.document(r)["faults"]["seed"] for r in faults.runs()] == [r.seed for r in faults.runs()]
     with pytest.raises(InputError) as exc:
-        design(seed_fields=["faults.seed"]).validate()
+        design(seed_fields=["faults.nope"]).validate()
     assert exc.value.field == "seed_fields[0]"

@@ -1,5 +1,5 @@
-"""End to end: a small sweep of 1-part missions, serial and on 2 local Ray workers: the table, the
-resume, and serial == Ray row by row apart from the timing columns."""
+"""End to end: a small sweep of 1-part missions (4 runs), serial and on 2 local Ray workers: the
+table, the report, the resume, and serial == Ray row by row apart from the timing columns."""
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
@@ -13,8 +13,11 @@ from ompl_lqr.sweep.results import RESULTS
 
 # LQR-RRT* stops at its first solution and RRT-Connect at its only one, so no run depends on the
 # wall clock: its result is a function of its seed (numpy for ours, OMPL's RNG for RRT-Connect).
-SPEC = {"name": "e2e", "base": "pyramid_assembly", "seed": 11, "repeat": 2,
-        "set": {"parts": 1, "controller": "ltv-mpc", "planner.time_per_leg": 60.0},
+# Every run also flies with issue 10's faults (plant 10 % heavier than the controller's model, 2 mm /
+# 2 mrad state noise from the run's own stream), so the equality covers the noise streams too.
+SPEC = {"name": "e2e", "base": "pyramid_assembly", "seed": 11, "repeat": 2, "seed_fields": ["faults.seed"],
+        "set": {"parts": 1, "controller": "ltv-mpc", "planner.time_per_leg": 60.0, "mass_error": 0.1,
+                "position_noise": 0.002, "attitude_noise": 0.002},
         "grid": {"planner": ["rrtconnect", {"case": "lqr_rrtstar_first", "set": {
             "planner": "lqr_rrtstar", "planner.options.params.stop_on_first": True}}]}}
 

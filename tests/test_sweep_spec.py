@@ -10,17 +10,31 @@ from ompl_lqr.sweep.spec import Distribution, SweepSpec, shipped_specs
 BASE = {"name": "s", "base": "pyramid_assembly"}
 
 
-def test_shipped_specs_load_and_plan_or_name_the_feature_they_wait_for():
+def test_shipped_specs_load_and_plan():
     from ompl_lqr.sweep import plan
 
-    assert {"two_part_seeds", "two_part_monte_carlo", "two_part_mismatch"} <= set(shipped_specs())
+    assert {"two_part_seeds", "two_part_monte_carlo", "two_part_mismatch", "two_part_mismatch_severity"} <= \
+        set(shipped_specs())
     for name in shipped_specs():
         spec = SweepSpec.load(name)
         assert spec.name == name and spec.run_count >= 1
-        try:
-            assert len(plan(spec)) == spec.run_count
-        except SceneError as exc:   # the fault specs until the scenario has issue 10's faults: section
-            assert "issue 10" in str(exc) and name.startswith("two_part_mismatch"), str(exc)
+        assert len(plan(spec)) == spec.run_count
+
+
+def test_the_monte_carlo_sets_the_scenario_s_faults_section():
+    from ompl_lqr.mission.scenario import Scenario
+    from ompl_lqr.sweep import plan
+
+    design = plan(SweepSpec.load("two_part_mismatch"))
+    run = next(design.runs())
+    faults = Scenario.from_dict(design.document(run), "run 0").faults
+    assert faults.mismatch.mass == run.values["mass_error"] and faults.mismatch.inertia == run.values["inertia_error"]
+    assert (faults.noise.position, faults.noise.attitude) == (0.01, 0.01745)
+    assert list(faults.impulse.impulse) == run.values["impulse"] and faults.impulse.every == 20.0
+    assert faults.seed == run.seed                                      # seed_fields: each run its own stream
+    severity = plan(SweepSpec.load("two_part_mismatch_severity"))
+    low = next(severity.runs())                                         # severity 0.25 scales the noise too
+    assert low.values["severity"] == 0.25 and low.values["position_noise"] == pytest.approx(0.0025)
 
 
 def test_run_count_is_cells_times_draws_times_repeats():

@@ -154,3 +154,43 @@ def add_settings(block: PlannerBlock, settings: dict) -> None:
     """The planner's parameters as ``name = value`` common properties (Planner Arena's settings)."""
     have = {c.split(" = ")[0] for c in block.common}
     block.common += [f"{k} = {v}" for k, v in sorted(settings.items()) if k not in have]
+
+
+def merge_logs(parts: list[Path], path: Path) -> Path:
+    """One log at ``path`` from the one-experiment logs ``parts`` (the runs of one experiment and
+    planner, each run in its own log, in run order): the first part's header and planner settings,
+    every part's runs and progress rows in order, the run count and the seconds spent summed. The
+    parts must hold the same planners with the same run properties."""
+    logs = [read_log(p) for p in parts]
+    if not logs:
+        raise OmplLqrError(f"{path}: no run logs to merge")
+    first = logs[0]
+    for part, other in zip(parts[1:], logs[1:]):
+        if [(b.name, b.properties, b.progress_properties) for b in other.planners] != \
+                [(b.name, b.properties, b.progress_properties) for b in first.planners]:
+            raise OmplLqrError(f"{part}: its planners or run properties differ from {parts[0]}'s: cannot merge")
+    runs = int(sum(_header_number(log, "runs per planner") for log in logs))
+    seconds = sum(_header_number(log, "seconds spent to collect the data") for log in logs)
+    header = [_set_number(line, "runs per planner", runs) if line.endswith(" runs per planner") else
+              _set_number(line, "seconds spent to collect the data", seconds)
+              if line.endswith(" seconds spent to collect the data") else line for line in first.header]
+    planners = []
+    for i, block in enumerate(first.planners):
+        merged = PlannerBlock(block.name, list(block.common), list(block.properties), [],
+                              list(block.progress_properties), [])
+        for log in logs:
+            merged.runs += log.planners[i].runs
+            merged.progress += log.planners[i].progress
+        planners.append(merged)
+    return write_log(BenchmarkLog(header, planners), path)
+
+
+def _header_number(log: BenchmarkLog, what: str) -> float:
+    for line in log.header:
+        if line.endswith(" " + what):
+            return float(line.split()[0])
+    return 0.0
+
+
+def _set_number(line: str, what: str, value) -> str:
+    return f"{value:g} {what}" if isinstance(value, float) else f"{value} {what}"

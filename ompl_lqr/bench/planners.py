@@ -5,8 +5,9 @@ OMPL's Benchmark runs all planners of one experiment on one SimpleSetup under on
 scene (and view: :data:`.scenes.VIEWS`) gives one experiment per group: ``<scene>-lqr`` (LQR-RRT*,
 RRT* with the LQR cost, BIT*, ...), ``<scene>-path_length`` (stock RRT*, RRTConnect) and
 ``<scene>-control`` (OMPL's kinodynamic planners on :class:`~ompl_lqr.planning.kinodynamic.KinodynamicProblem`);
-the swept view's experiments are ``<scene>+swept-<group>``. Each planner configuration runs in its
-own forked child process (``isolate``), with its own log; all logs go into one SQLite database.
+the swept view's experiments are ``<scene>+swept-<group>``. Every run is a task (:mod:`.tasks`)
+run in its own fork, in this process or on Ray workers, with its own one-run log; the logs are
+merged per experiment and planner (:func:`.arena_log.merge_logs`) into one SQLite database.
 
 What the Benchmark cannot record we measure in its events (docs/planning.md, 'OMPL 2.0.1 from Python'):
 * ``PostRunEvent`` custom columns are not saved, so the solved path of every run is copied out in
@@ -30,7 +31,6 @@ import numpy as np
 from ..atomic import atomic_path, write_json
 from ..errors import OmplLqrError
 from .database import build_database, first_solution_times_from_db, progress_curves
-from .flown import annotate_log, postprocess_records
 from .scenes import BENCH_SCENES, DEFAULT_VIEWS, load_scene, planning_problem, views_of
 from .summary import summarise
 
@@ -85,7 +85,9 @@ class ProgressSampler:
         self.rows.append({"time": t, "best cost": p.best_cost if math.isfinite(p.best_cost) else None,
                           "iterations": int(p.iterations)})
 
-    def wrap(self, ptc):
+    def wrap(self, ptc, budget=None):
+        """``ptc`` polled with sampling; with ``budget`` (an IterationBudget) it also stops the
+        planner at the budget's count."""
         sampler = self
 
         class Polled:
@@ -94,24 +96,27 @@ class ProgressSampler:
                 if t >= sampler._next:
                     sampler.sample(t)
                     sampler._next = (math.floor(t / sampler.period) + 1) * sampler.period
-                return ptc()
+                return (budget is not None and budget()) or ptc()
 
             eval = __call__
 
         return Polled()
 
 
-def guard_solve(planner, sampler: ProgressSampler | None = None) -> None:
+def guard_solve(planner, sampler: ProgressSampler | None = None, iterations: int | None = None) -> None:
     """Make an exception in a Python planner's ``solve`` a CRASH status instead of aborting Benchmark;
-    with ``sampler``, the termination condition it polls also samples its progress."""
+    with ``sampler``, the termination condition it polls also samples its progress, and with
+    ``iterations`` it also ends the run after that many planner iterations (load-independent)."""
     from ompl import base as ob
+
+    from ..planning.problem import IterationBudget
 
     inner = planner.solve
 
     def solve(ptc):
         if sampler is not None:
             sampler.start()
-            ptc = sampler.wrap(ptc)
+            ptc = sampler.wrap(ptc, IterationBudget(iterations) if iterations is not None else None)
         try:
             return inner(ptc)
         except Exception as exc:  # noqa: BLE001 - any planner bug must not abort the whole benchmark
@@ -161,7 +166,8 @@ def read_solution(problem, control: bool) -> tuple[np.ndarray | None, object]:
 class PlannerExperiment:
     """One Benchmark experiment: a scene view's problem, one group, some planner configurations."""
 
-    def __init__(self, problem, name: str, scene_name: str, view: str, group: str, planners: list[str], seed: int):
+    def __init__(self, problem, name: str, scene_name: str, view: str, group: str, planners: list[str], seed: int,
+                 first_run: int = 0, iterations: int | None = None):
         from ompl import tools as ot
 
         from ..planning import registry
@@ -169,7 +175,7 @@ class PlannerExperiment:
         self.problem, self.group, self.planners, self.view = problem, group, planners, view
         self.name = name
         self.control = group == CONTROL
-        self.seed = int(seed)
+        self.seed, self.first_run = int(seed), int(first_run)   # run k of this experiment is run first_run + k
         self.records: list[RunRecord] = []
         self._runs: dict[str, int] = {}
         self._samplers: dict[str, ProgressSampler] = {}
@@ -188,7 +194,7 @@ class PlannerExperiment:
             planner = problem.make_planner(name, **({"seed": self.seed} if ours else {}))
             if ours:
                 self._samplers[name] = ProgressSampler(planner)
-                guard_solve(planner, self._samplers[name])
+                guard_solve(planner, self._samplers[name], iterations)
             self._keep.append(planner)
             self.bench.addPlanner(planner)
         self.bench.setPreRunEvent(self._pre)
@@ -196,7 +202,7 @@ class PlannerExperiment:
 
     def _pre(self, planner) -> None:
         name = planner.getName()
-        k = self._runs.get(name, 0)
+        k = self.first_run + self._runs.get(name, 0)
         if hasattr(planner, "seed"):
             planner.seed = self.seed + k          # a different, reproducible numpy stream per run
         self._t0 = time.perf_counter()
@@ -204,8 +210,9 @@ class PlannerExperiment:
     def _post(self, planner, run) -> None:
         elapsed = time.perf_counter() - self._t0
         name = planner.getName()
-        k = self._runs.get(name, 0)
-        self._runs[name] = k + 1
+        done = self._runs.get(name, 0)
+        self._runs[name] = done + 1
+        k = self.first_run + done
         states, traj = read_solution(self.problem, self.control)
         exact = bool(self.problem.ss.getProblemDefinition().hasExactSolution())
         rec = RunRecord(self.name, name, k, states is not None, exact, states, elapsed, None, view=self.view,
@@ -257,104 +264,83 @@ class PlannerExperiment:
         self.bench = None
 
 
-def _run_experiment(spec, view: str, group: str, names: list[str], seed: int, max_time: float, runs: int,
-                    log_path: Path) -> list[RunRecord]:
-    """One Benchmark experiment on a freshly built problem; its records (paths included)."""
+def run_experiment(spec, view: str, group: str, names: list[str], seed: int, max_time: float, runs: int,
+                   log_path: Path, first_run: int = 0, iterations: int | None = None) -> tuple[str, list[RunRecord]]:
+    """One Benchmark experiment on a freshly built problem, its log written to ``log_path``:
+    (experiment name, records with the paths)."""
     scene = load_scene(spec)
     problem = planning_problem(scene, view)
     if group == CONTROL:
         from ..planning.kinodynamic import KinodynamicProblem
 
         problem = KinodynamicProblem(problem)
-    exp = PlannerExperiment(problem, experiment_name(scene.name, view, group), scene.name, view, group, names, seed)
+    exp = PlannerExperiment(problem, experiment_name(scene.name, view, group), scene.name, view, group, names, seed,
+                            first_run=first_run, iterations=iterations)
     exp.run(max_time, runs, log_path)
-    return exp.records
+    return exp.name, exp.records
 
 
-def _child(conn, *args) -> None:
-    try:
-        conn.send(("ok", _run_experiment(*args)))
-    except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises it
-        conn.send(("error", repr(exc)))
-    finally:
-        conn.close()
+def benchmark_tasks(scenes, planners, max_time: float, runs: int, seed: int, views=DEFAULT_VIEWS,
+                    smoother: str = "shortcut", reference: str = "path", iterations: int | None = None) -> list:
+    """Every run of the benchmark as a :class:`~.tasks.BenchTask`, scene by scene, view, group,
+    planner, run."""
+    from .tasks import BenchTask
 
-
-def run_isolated(*args) -> list[RunRecord]:
-    """:func:`_run_experiment` in a forked child process: stock planners calling the Python LQR
-    objective grow the process by ~0.1-0.3 GB per 10 s run (binding-side), and past the Benchmark's
-    ``maxMem`` every later run would stop at once; a child per planner returns that memory."""
-    import multiprocessing as mp
-
-    ctx = mp.get_context("fork")
-    parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(child, *args))
-    proc.start()
-    child.close()
-    try:
-        status, payload = parent.recv()
-    except EOFError:
-        status, payload = "error", "the benchmark child process died without a result"
-    proc.join()
-    if status != "ok":
-        raise OmplLqrError(f"benchmark experiment {args[1]} {args[2]} {args[3]} failed: {payload}")
-    return payload
-
-
-def run_scene(spec, planners, max_time: float, runs: int, out: Path, seed: int, views=DEFAULT_VIEWS,
-              smoother: str = "shortcut", reference: str = "path", isolate: bool = True):
-    """All experiments of one scene (every view it has, every group), post-processed and written
-    into annotated logs: (scene name, records, logs, seconds)."""
-    t0 = time.perf_counter()
-    scene = load_scene(spec)
-    records: list[RunRecord] = []
-    logs: dict[Path, str] = {}     # log file -> the experiment it holds
-    for view in views_of(scene, views):
-        view_records: list[RunRecord] = []
-        for group, names in group_by_objective(planners).items():
-            for members in ([[n] for n in names] if isolate else [names]):
-                experiment = experiment_name(scene.name, view, group)
-                log_path = out / (experiment + (f"-{members[0]}" if isolate else "") + ".log")
-                args = (spec, view, group, members, seed, max_time, runs, log_path)
-                recs = run_isolated(*args) if isolate else _run_experiment(*args)
-                view_records.extend(recs)
-                logs[log_path] = experiment
-        postprocess_records(planning_problem(scene, view), scene.keepouts, view_records, seed, smoother, reference)
-        records.extend(view_records)
-    for path, experiment in logs.items():
-        annotate_log(path, [r for r in records if r.experiment == experiment])
-    return scene.name, records, list(logs), time.perf_counter() - t0
+    groups = group_by_objective(planners)
+    return [BenchTask(str(spec), view, group, name, k, int(seed), float(max_time), iterations, smoother, reference)
+            for spec in scenes for view in views_of(load_scene(spec), views)
+            for group, names in groups.items() for name in names for k in range(int(runs))]
 
 
 def run_benchmark(scenes=BENCH_SCENES, planners=DEFAULT_PLANNERS, max_time: float = 10.0, runs: int = 20,
-                  out: Path = Path("runs/bench"), seed: int = 1, smoother: str = "shortcut", isolate: bool = True,
-                  views=DEFAULT_VIEWS, reference: str = "path") -> dict:
-    """The whole benchmark (module doc); returns {scene: summary table}; writes into ``out``:
-    the annotated OMPL logs, ``benchmark.db``, ``<scene>_benchmark.png`` and ``summary.json``
-    (with the seconds each scene's table took)."""
+                  out: Path = Path("runs/bench"), seed: int = 1, smoother: str = "shortcut",
+                  views=DEFAULT_VIEWS, reference: str = "path", iterations: int | None = None,
+                  executor=None) -> dict:
+    """The whole benchmark (module doc) on ``executor`` (:func:`.tasks.make_executor`; default: in
+    this process, a fork per run); returns {scene: summary table}; writes into ``out``: every
+    run's annotated OMPL log (``run_logs/``), one merged log per experiment and planner,
+    ``benchmark.db``, ``<scene>_benchmark.png`` and ``summary.json`` (with the seconds of runs
+    each scene took, summed over workers)."""
     from ..viz.planning_plots import plot_benchmark
+    from .arena_log import merge_logs
+    from .tasks import make_executor
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    per_scene, logs, seconds = {}, [], {}
-    for spec in scenes:
-        name, records, scene_logs, took = run_scene(spec, planners, max_time, runs, out, seed, views, smoother,
-                                                    reference, isolate)
-        per_scene[name] = records
-        logs.extend(scene_logs)
-        seconds[name] = took
+    (out / "run_logs").mkdir(parents=True, exist_ok=True)
+    tasks = benchmark_tasks(scenes, planners, max_time, runs, seed, views, smoother, reference, iterations)
+    scene_names = {str(spec): load_scene(spec).name for spec in scenes}
+    order = {task: i for i, task in enumerate(tasks)}
+    per_scene: dict[str, list] = {name: [] for name in scene_names.values()}
+    seconds = {name: 0.0 for name in scene_names.values()}
+    parts: dict[Path, list[tuple[int, Path]]] = {}     # merged log -> its runs' logs
+    by_worker: dict[int, int] = {}
+    with (executor or make_executor()) as ex:
+        for done in ex.map(tasks):
+            by_worker[done.worker] = by_worker.get(done.worker, 0) + 1
+            task, name = done.task, scene_names[done.task.scene]
+            stem = f"{done.experiment}-{task.planner}"
+            part = out / "run_logs" / stem / f"run_{task.run:04d}.log"
+            part.parent.mkdir(parents=True, exist_ok=True)
+            part.write_text(done.log_text)
+            parts.setdefault(out / f"{stem}.log", []).append((task.run, part))
+            per_scene[name].append((order[task], done.record))
+            seconds[name] += done.seconds
+    logs = [merge_logs([p for _, p in sorted(runs_)], path) for path, runs_ in parts.items()]
     db = build_database(out / "benchmark.db", logs)
     db_first = first_solution_times_from_db(db)
     curves = progress_curves(db, np.linspace(0.0, max_time, 101))
     results = {}
-    for name, records in per_scene.items():
+    for name, done_runs in per_scene.items():
+        records = [r for _, r in sorted(done_runs, key=lambda d: d[0])]    # in task order, whoever ran them
         table = summarise(records, db_first)
         results[name] = table
         mine = {label: curves[(row["experiment"], row["planner"])] for label, row in table.items()
                 if (row["experiment"], row["planner"]) in curves}
         plot_benchmark(table, mine, out / f"{name}_benchmark.png", title=f"{name}: {runs} run(s) x {max_time:g} s")
     write_json(out / "summary.json", {"scenes": results, "planners": list(planners), "time": max_time,
-                                      "runs": runs, "seed": seed, "smoother": smoother, "reference": reference,
-                                      "views": list(views), "seconds": seconds,
+                                      "iterations": iterations, "runs": runs, "seed": seed, "smoother": smoother,
+                                      "reference": reference, "views": list(views), "seconds": seconds,
+                                      "executor": ex.name, "workers": ex.workers,
+                                      "runs_per_worker": sorted(by_worker.values(), reverse=True),
                                       "database": str(db), "logs": [str(p) for p in logs]})
     return results

@@ -3,7 +3,12 @@ smoothed, LQR re-timed from the true start state and flown-checked against the t
 keep-outs the same way, and the table reports success, first-solution time and the flown
 trajectory's LQR cost.
 
-Writes into --out: <experiment>[-<planner>].log (OMPL benchmark logs, with the flown figures as
+Every run is a task in its own fork: in this process by default, on Ray workers with --workers N
+(a local Ray instance) or --address (a cluster); with --iterations (LQR-RRT*) and planners that end
+by themselves the database is the same either way, apart from timings and host fields.
+
+Writes into --out: run_logs/<experiment>-<planner>/run_<k>.log (each run's OMPL log) merged into
+<experiment>-<planner>.log (OMPL benchmark logs, with the flown figures as
 run attributes and LQR-RRT*'s progress rows), benchmark.db (Planner Arena SQLite: open it with the
 `plannerarena` package or at plannerarena.org), <scene>_benchmark.png and summary.json (the
 per-planner tables and the seconds each scene took; summary.md: the same as Markdown).
@@ -25,6 +30,14 @@ def add_arguments(parser) -> None:
                         help=f"planner configurations (default: {' '.join(DEFAULT_PLANNERS)})")
     parser.add_argument("--time", type=argtypes.positive, default=10.0, help="time per run [s] (default 10)")
     parser.add_argument("--runs", type=argtypes.positive_int, default=20, help="runs (seeds) per planner (default 20)")
+    parser.add_argument("--iterations", type=argtypes.positive_int, default=None, metavar="N",
+                        help="LQR-RRT*'s runs end after N planner iterations (the same tree on any load); the "
+                             "stock planners keep the --time limit (OMPL's Benchmark sets their termination)")
+    parser.add_argument("--workers", type=argtypes.positive_int, default=None, metavar="N",
+                        help="spread the runs over N Ray workers (a local Ray instance; default: every run in "
+                             "this process, one fork per run)")
+    parser.add_argument("--address", default=None, metavar="ADDR",
+                        help="spread the runs over this Ray cluster's workers (e.g. auto, or ray://head:10001)")
     parser.add_argument("--views", nargs="+", default=list(DEFAULT_VIEWS), choices=VIEWS,
                         help="how moving keep-outs are given to the planners: motion (as they are; frozen at "
                              "t = 0 for a time-unaware problem), frozen (at t = 0, for every planner), swept "
@@ -84,6 +97,7 @@ def run(args) -> int:
     import json
 
     from ..bench.planners import run_benchmark
+    from ..bench.tasks import make_executor
     from ..output_dir import check_output_dir
     from ..planning import registry
     from ..scene.scene import Scene
@@ -93,8 +107,10 @@ def run(args) -> int:
         registry.load_config(name)
     for scene in args.scenes:
         Scene.load(scene)
+    executor = make_executor(args.workers, args.address, seed=args.seed)
     results = run_benchmark(args.scenes, args.planners, args.time, args.runs, Path(args.out), args.seed,
-                            args.smoother, views=args.views, reference=args.reference)
+                            args.smoother, views=args.views, reference=args.reference, iterations=args.iterations,
+                            executor=executor)
     seconds = json.loads((Path(args.out) / "summary.json").read_text()).get("seconds")
     (Path(args.out) / "summary.md").write_text(format_markdown(results, seconds))
     print(format_table(results, seconds))

@@ -148,9 +148,8 @@ class Design:
             path = factor.path or factor.name
             if doc_field in (path, factor.name) or doc_field.startswith((path + ".", path + "[")) \
                     or path.startswith(doc_field + "."):
-                needs = f"; this field needs {factor.needs}" if factor.needs and "Extra inputs" in exc.reason else ""
                 sets = f"sets {exc.field}: " if doc_field != factor.name else ""
-                return SceneError(where, value, f"{sets}{exc.reason}{needs}")
+                return SceneError(where, value, f"{sets}{exc.reason}")
         return SceneError("base", self.spec.base, f"{run.name}: {exc}")
 
 

@@ -4,8 +4,10 @@ A factor is a dotted path into the base YAML document (``controller.horizon``,
 ``planner.options.params.goal_bias``, ``structure.parts[0]``), or one of the named factors below,
 each of which stands for a path (or, for ``parts``, a small transform of the document). A run's
 document is the base document with every factor's value written in, then validated by the base's
-own schema, so a factor is as valid as the field it sets: a path the schema does not know (e.g. the
-fault-injection fields before they exist) is refused with the field named.
+own schema, so a factor is as valid as the field it sets: a path the schema does not know is refused
+with the field named. The model-error, noise, disturbance and fault factors set the scenario's
+``faults:`` section (:mod:`ompl_lqr.mission.fault_specs`): plant vs controller model, the state the
+controller sees, impulses on the base, solver and actuator faults.
 
 Two named factors set no field: ``seed`` fixes the run's seed (default: derived from the sweep
 seed and the run index, :mod:`.design`) and ``severity`` multiplies every sampled number of the run.
@@ -21,8 +23,6 @@ from ..errors import InputError
 
 PATH = re.compile(r"^[A-Za-z_][\w-]*(\.[A-Za-z_][\w-]*|\[\d+\])*$")
 _STEP = re.compile(r"\.?([A-Za-z_][\w-]*)|\[(\d+)\]")
-PENDING = "the fault-injection fields of the scenario (issue 10: faults:)"
-ITERATIONS = "the iteration budgets of issue 10 (planner.iterations_per_leg)"
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,6 @@ class NamedFactor:
     help: str
     path: str | None = None
     transform: Callable[[dict, Any], dict] | None = None
-    needs: str = ""        # the feature whose schema fields it sets, when the base may not have them yet
 
 
 def _first_parts(doc: dict, n) -> dict:
@@ -70,28 +69,24 @@ MISSION_FACTORS = {f.name: f for f in (
     NamedFactor("payload_mass", "each part's true mass [kg]", "part.mass"),
     NamedFactor("initial_state_error", "the robot starts this far from the scenario's start (it knows where it "
                 "is): 3 numbers added to start.position [m], or 6 (then start.attitude [rad])", transform=_start_error),
-    NamedFactor("iterations_per_leg", "planning budget per leg [planner iterations]", "planner.iterations_per_leg",
-                needs=ITERATIONS),
+    NamedFactor("iterations_per_leg", "planning budget per leg [planner iterations]", "planner.iterations_per_leg"),
     NamedFactor("mass_error", "plant masses x (1 + this): the controller's model keeps the nominal ones",
-                "faults.mismatch.mass", needs=PENDING),
-    NamedFactor("inertia_error", "plant rotational inertias x (1 + this)", "faults.mismatch.inertia", needs=PENDING),
+                "faults.mismatch.mass"),
+    NamedFactor("inertia_error", "plant rotational inertias x (1 + this)", "faults.mismatch.inertia"),
     NamedFactor("payload_known", "whether the controller's model gets the carried part's mass",
-                "faults.mismatch.payload_known", needs=PENDING),
+                "faults.mismatch.payload_known"),
     NamedFactor("position_noise", "state-estimate noise on the position, standard deviation [m]",
-                "faults.noise.position", needs=PENDING),
+                "faults.noise.position"),
     NamedFactor("attitude_noise", "state-estimate noise on the attitude, standard deviation [rad]",
-                "faults.noise.attitude", needs=PENDING),
+                "faults.noise.attitude"),
     NamedFactor("sensor_noise", "the whole state-estimate noise (a mapping of standard deviations per state group)",
-                "faults.noise", needs=PENDING),
-    NamedFactor("impulse", "impulse disturbance on the base [N s] (3 numbers)", "faults.impulse.impulse",
-                needs=PENDING),
+                "faults.noise"),
+    NamedFactor("impulse", "impulse disturbance on the base [N s] (3 numbers)", "faults.impulse.impulse"),
     NamedFactor("disturbance", "the whole impulse disturbance (a mapping: impulse, times, every, first)",
-                "faults.impulse", needs=PENDING),
-    NamedFactor("solver_fault", "solver failures (a mapping: kind, steps, probability)", "faults.solver",
-                needs=PENDING),
-    NamedFactor("actuator_fault", "actuator degradation (a mapping: at, scale, inputs)", "faults.actuator",
-                needs=PENDING),
-    NamedFactor("faults", "the whole faults: section (levels are mappings of fault kinds)", "faults", needs=PENDING),
+                "faults.impulse"),
+    NamedFactor("solver_fault", "solver failures (a mapping: kind, steps, probability)", "faults.solver"),
+    NamedFactor("actuator_fault", "actuator degradation (a mapping: at, scale, inputs)", "faults.actuator"),
+    NamedFactor("faults", "the whole faults: section (levels are mappings of fault kinds)", "faults"),
 )}
 
 PLAN_FACTORS = {f.name: f for f in (
