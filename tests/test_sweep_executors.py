@@ -21,6 +21,8 @@ def test_ray_spreads_tasks_over_warm_actors_that_fork_per_task():
         out = list(ex.map([*range(12), "raise"], on_error=lambda task, msg: {"task": task, "error": msg}))
         with pytest.raises(Exception, match="asked to raise"):
             list(ex.map(["raise"]))
+        # at nice 0, like --serial (Ray's default 15 hands the cores to every other job of the machine)
+        assert {os.getpriority(os.PRIO_PROCESS, r["pid"]) for r in out if "pid" in r} == {0}
     results = {r["task"]: r for r in out}
     assert set(results) == {*range(12), "raise"}
     assert all(results[t]["value"]["doubled"] == 2 * t for t in range(12))

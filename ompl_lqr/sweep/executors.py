@@ -61,12 +61,19 @@ class RayExecutor:
     ``workers`` CPUs (default: this machine's); with one, the cluster's CPUs set the default.
     The constructor returns once every actor has built its worker (or raises after
     ``start_timeout`` seconds, e.g. when the cluster's CPUs are busy). An actor that dies is
-    restarted by Ray; the tasks it held come back through ``on_error``."""
+    restarted by Ray; the tasks it held come back through ``on_error``.
+
+    ``niceness``: the workers' nice value on a local instance. Ray's default is 15 (its workers
+    yield the CPU to its own services and to every other process), which on a shared machine hands
+    the runs' cores to other people's jobs while ``--serial`` competes at 0: a local sweep runs its
+    workers at 0, like any command. A cluster keeps its own setting (``RAY_worker_niceness`` when
+    ``ray start``-ing the nodes)."""
 
     name = "ray"
 
     def __init__(self, factory: Callable[..., Any], *args, workers: int | None = None, address: str | None = None,
-                 queue: int = 1, log_to_driver: bool = False, start_timeout: float = 600.0, **kwargs):
+                 queue: int = 1, log_to_driver: bool = False, start_timeout: float = 600.0, niceness: int = 0,
+                 **kwargs):
         ray = _import_ray()
         if workers is not None and int(workers) < 1:
             raise InputError("--workers", workers, "must be at least 1")
@@ -75,9 +82,10 @@ class RayExecutor:
             if address:
                 _check_reachable(address)
             try:
-                ray.init(address=address, num_cpus=None if address else (workers or os.cpu_count()),
-                         include_dashboard=False, log_to_driver=log_to_driver,
-                         logging_level=logging.INFO if log_to_driver else logging.WARNING)
+                local = {} if address else {"num_cpus": workers or os.cpu_count(),
+                                            "_system_config": {"worker_niceness": int(niceness)}}
+                ray.init(address=address, include_dashboard=False, log_to_driver=log_to_driver,
+                         logging_level=logging.INFO if log_to_driver else logging.WARNING, **local)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 raise OmplLqrError(f"Ray: cannot {'join ' + address if address else 'start'} "
                                    f"({str(exc).strip().splitlines()[0]})") from None
@@ -161,7 +169,7 @@ def _import_ray():
     try:
         import ray
     except ImportError:
-        raise OmplLqrError("Ray is not installed: pip install 'ompl-lqr[sweep]' (or run with --serial)") from None
+        raise OmplLqrError("Ray is not installed (a dependency of ompl-lqr: pip install 'ray>=2.9'), or run with --serial") from None
     return ray
 
 

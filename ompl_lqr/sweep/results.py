@@ -27,7 +27,7 @@ def _pa():
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
-        raise OmplLqrError("pyarrow is not installed: pip install 'ompl-lqr[sweep]'") from None
+        raise OmplLqrError("pyarrow is not installed (a dependency of ompl-lqr: pip install 'pyarrow>=14')") from None
     return pa, pq
 
 
