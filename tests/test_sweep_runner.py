@@ -14,10 +14,12 @@ from ompl_lqr.sweep.results import RESULTS
 # LQR-RRT* stops at its first solution and RRT-Connect at its only one, so no run depends on the
 # wall clock: its result is a function of its seed (numpy for ours, OMPL's RNG for RRT-Connect).
 # Every run also flies with issue 10's faults (plant 10 % heavier than the controller's model, 2 mm /
-# 2 mrad state noise from the run's own stream), so the equality covers the noise streams too.
+# 2 mrad state noise from the run's own stream), so the equality covers the noise streams too. The
+# controller's wall-clock guard (80 % of the step) is off: under load it binds and the flight differs.
 SPEC = {"name": "e2e", "base": "pyramid_assembly", "seed": 11, "repeat": 2, "seed_fields": ["faults.seed"],
         "set": {"parts": 1, "controller": "ltv-mpc", "planner.time_per_leg": 60.0, "mass_error": 0.1,
-                "position_noise": 0.002, "attitude_noise": 0.002},
+                "position_noise": 0.002, "attitude_noise": 0.002,
+                "controller.options.max_time": 3600.0},    # no wall-clock guard: the iteration caps alone
         "grid": {"planner": ["rrtconnect", {"case": "lqr_rrtstar_first", "set": {
             "planner": "lqr_rrtstar", "planner.options.params.stop_on_first": True}}]}}
 

@@ -60,6 +60,8 @@ MISSION = (
     Column("mpc_solve_p95_ms", "float", "95th percentile controller solve time [ms]", timing=True),
     Column("mpc_solve_max_ms", "float", "largest controller solve time [ms]", timing=True),
     Column("deadline_misses", "int", "control steps whose solve took longer than the control period", timing=True),
+    Column("time_guard_steps", "int", "control steps the solver's wall-clock guard stopped (the flight then "
+           "depends on the load; 0 with the guard off: controller.options.max_time large)", timing=True),
     Column("mpc_solve_times_ms", "floats", "every control step's solve time [ms] (for the CDF)", timing=True),
 )
 
@@ -132,6 +134,7 @@ def mission_metrics(result, out_dir: str | Path, control_period: float) -> dict:
         "mpc_solve_p95_ms": _stat(lambda a: np.percentile(a, 95), times),
         "mpc_solve_max_ms": _stat(np.max, times),
         "deadline_misses": int(np.count_nonzero(times > control_period * 1e3)),
+        "time_guard_steps": int(sum((leg.tracking.get("realtime") or {}).get("time_guard_steps", 0) for leg in legs)),
         "mpc_solve_times_ms": times.astype(np.float32).tolist(),
     }
 
