@@ -241,6 +241,21 @@ def test_controller_pool_reuses_per_payload_and_rebuilds_without_set_keepouts(mo
     assert a is not b and not ra and not rb and built[-1] == ("old", 0.0, None)   # fallback: rebuilt per leg
 
 
+def test_guard_off_keeps_the_iteration_caps_without_the_wall_clock_limit(monkeypatch, astrobee):
+    import ompl_lqr.control as control
+    from ompl_lqr.mission.legs import ControllerPool
+
+    seen = []
+    monkeypatch.setattr(control, "make_controller", lambda name, robot, dt, **kw: seen.append(kw) or object())
+    sc = Scenario.load()
+    for guard in (True, False):
+        realtime = sc.controller.realtime.model_copy(update={"guard": guard})
+        ControllerPool().get(astrobee, sc.initial_keepouts(), sc.controller.model_copy(update={"realtime": realtime}))
+    with_guard, without = seen
+    assert with_guard["max_time"] == pytest.approx(0.08) and "max_time" not in without
+    assert with_guard["solver_options"] == without["solver_options"] and without["max_iter"] == 3
+
+
 # ---------------------------------------------------------------------------- faults of the run itself
 def _full_disk_after(monkeypatch, n_writes: int):
     """Every atomic write after the first ``n_writes`` fails with ENOSPC once its data is written

@@ -83,3 +83,10 @@ def test_a_run_that_fails_names_itself():
     task = BenchTask("no_such_scene", "motion", "lqr", "lqr_rrtstar", 3, 1, 1.0, None)
     with pytest.raises(OmplLqrError, match="no_such_scene motion lqr_rrtstar run 3"):
         BenchWorker().run(task)
+
+
+def test_an_address_nothing_answers_is_refused_before_any_run(scene, tmp_path, capsys):
+    assert main(["bench", "--scenes", str(scene), "--planners", "rrtconnect", "--runs", "1",
+                 "--address", "127.0.0.1:1", "--out", str(tmp_path / "b")]) == 2
+    assert "--address: nothing answers there" in capsys.readouterr().err
+    assert not (tmp_path / "b" / "benchmark.db").exists()

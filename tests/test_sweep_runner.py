@@ -19,7 +19,7 @@ from ompl_lqr.sweep.results import RESULTS
 SPEC = {"name": "e2e", "base": "pyramid_assembly", "seed": 11, "repeat": 2, "seed_fields": ["faults.seed"],
         "set": {"parts": 1, "controller": "ltv-mpc", "planner.time_per_leg": 60.0, "mass_error": 0.1,
                 "position_noise": 0.002, "attitude_noise": 0.002,
-                "controller.options.max_time": 3600.0},    # no wall-clock guard: the iteration caps alone
+                "controller.realtime.guard": False},    # the iteration caps without the wall-clock guard
         "grid": {"planner": ["rrtconnect", {"case": "lqr_rrtstar_first", "set": {
             "planner": "lqr_rrtstar", "planner.options.params.stop_on_first": True}}]}}
 

@@ -56,7 +56,12 @@ def test_prepare_builds_a_controller_once_for_every_run(monkeypatch):
     assert isinstance(controller, _Fake) and reused and _Fake.built == 2
     heavier = RobotModel.load("astrobee_arm")
     heavier.pin_model.inertias[1].mass *= 1.1
-    assert WarmControllers().pool(heavier, 3) is not worker.controllers.pool(robot, 3)
+    warm, settings = worker.controllers, scenario.controller
+    assert WarmControllers().pool(heavier, 3, settings) is not warm.pool(robot, 3, settings)
+    # other settings (a horizon grid, the guard off) get their own controllers, never the first run's
+    longer = settings.model_copy(update={"horizon": settings.horizon + 5})
+    assert warm.pool(robot, 3, longer) is not warm.pool(robot, 3, settings)
+    assert warm.pool(robot, 3, settings.model_copy()) is warm.pool(robot, 3, settings)
 
 
 def test_the_seeded_planner_seeds_only_our_planner_and_only_when_unset(monkeypatch):

@@ -10,7 +10,7 @@ seed: 4
 seed_fields: [faults.seed]          # each run its own noise stream
 set:
   parts: 2
-  controller.options.max_time: 3600.0   # no wall-clock guard: the iteration caps alone (the same flight on any load)
+  controller.realtime.guard: false   # the iteration caps without the wall-clock guard: the same flight on any load
   position_noise: 0.01              # m
   attitude_noise: 0.01745           # rad (1 deg)
   faults.impulse.every: 20.0        # an impulse every 20 s of mission time ...

@@ -11,7 +11,7 @@ seed: 6
 seed_fields: [faults.seed]
 set:
   parts: 2
-  controller.options.max_time: 3600.0   # no wall-clock guard: the iteration caps alone (the same flight on any load)
+  controller.realtime.guard: false   # the iteration caps without the wall-clock guard: the same flight on any load
   faults.impulse.every: 20.0
   faults.impulse.first: 10.0
 grid:

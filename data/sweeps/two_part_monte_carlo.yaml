@@ -10,7 +10,7 @@ base: pyramid_assembly
 seed: 2
 set:
   parts: 2
-  controller.options.max_time: 3600.0   # no wall-clock guard: the iteration caps alone (the same flight on any load)
+  controller.realtime.guard: false   # the iteration caps without the wall-clock guard: the same flight on any load
   planner.time_per_leg: 30.0
   planner.options.params.stop_on_first: true
 sample:

@@ -189,7 +189,10 @@ class ControllerPool:
 
         options = dict(settings.options)
         if settings.realtime.budgets:       # iteration caps and the wall-clock guard; the scenario's options win
-            options = merge_options(realtime_settings(settings.name, realtime_model(settings)[1]), options)
+            budget = realtime_settings(settings.name, realtime_model(settings)[1])
+            if not settings.realtime.guard:
+                budget.pop("max_time", None)
+            options = merge_options(budget, options)
         if settings.name != "lqr":
             options.setdefault("horizon", settings.horizon)
             options.setdefault("keepouts", ellipsoids)

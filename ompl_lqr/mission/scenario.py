@@ -150,10 +150,13 @@ class RealtimeSettings(Spec):
     """How the controller runs in time (ompl_lqr/control/realtime.py): ``delay`` "step" (each input
     lands one control step after its measurement: reproducible), "measured" (after the step's
     measured computation time), "none" (at once) or a fixed latency [s]; ``budgets``: iteration
-    caps + a wall-clock guard sized to the deadline; ``deadline`` [s] (default: the control step)."""
+    caps + a wall-clock guard sized to the deadline; ``guard: false`` keeps the caps without the
+    guard (the same flight on any load: a sweep on a busy machine); ``deadline`` [s] (default: the
+    control step)."""
 
     delay: Literal["step", "measured", "none"] | NonNegative = "step"
     budgets: bool = True
+    guard: bool = True
     deadline: Positive | None = None
 
 

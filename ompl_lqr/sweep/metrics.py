@@ -61,7 +61,7 @@ MISSION = (
     Column("mpc_solve_max_ms", "float", "largest controller solve time [ms]", timing=True),
     Column("deadline_misses", "int", "control steps whose solve took longer than the control period", timing=True),
     Column("time_guard_steps", "int", "control steps the solver's wall-clock guard stopped (the flight then "
-           "depends on the load; 0 with the guard off: controller.options.max_time large)", timing=True),
+           "depends on the load; 0 with controller.realtime.guard: false)", timing=True),
     Column("mpc_solve_times_ms", "floats", "every control step's solve time [ms] (for the CDF)", timing=True),
 )
 

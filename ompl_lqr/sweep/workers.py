@@ -115,7 +115,7 @@ class MissionWorker(Worker):
     def prepare(self, run: Run) -> None:
         scenario = self._scenario(run)
         robot = self._robot(scenario.robot)
-        pool = self.controllers.pool(robot, slots=len(scenario.targets()) + 1)
+        pool = self.controllers.pool(robot, slots=len(scenario.targets()) + 1, settings=scenario.controller)
         try:   # payload 0 (empty) and the part's mass: one controller when the payload is a parameter
             for payload in sorted({0.0, float(scenario.part.mass)}):
                 robot.set_payload(payload)
@@ -156,16 +156,17 @@ def plan_leg_seeded(robot, scene, settings, *, seed: int):
 
 class WarmControllers:
     """The mission's :class:`~ompl_lqr.mission.legs.ControllerPool`-s kept across runs, one per robot
-    model (masses and inertias without the payload, actuator limits) and keep-out slot count, so a
-    run whose controller model differs never reuses another model's controller."""
+    model (masses and inertias without the payload, actuator limits), keep-out slot count and
+    controller settings (a pool keys its controllers by name and payload only), so a run whose
+    controller model or settings (horizon, options, time budgets) differ never reuses another's."""
 
     def __init__(self):
         self._pools: dict = {}
 
-    def pool(self, robot, slots: int):
+    def pool(self, robot, slots: int, settings):
         from ..mission.legs import ControllerPool
 
-        key = (model_key(robot), int(slots))
+        key = (model_key(robot), int(slots), settings.model_dump_json())
         if key not in self._pools:
             self._pools[key] = ControllerPool(max_keepouts=int(slots))
         return self._pools[key]
@@ -181,7 +182,7 @@ class _SlotView:
         self.warm, self.slots = warm, slots
 
     def get(self, robot, keepouts, settings):
-        return self.warm.pool(robot, self.slots).get(robot, keepouts, settings)
+        return self.warm.pool(robot, self.slots, settings).get(robot, keepouts, settings)
 
 
 def model_key(robot) -> tuple:
