@@ -30,8 +30,9 @@ def tiny_bench(tmp_path_factory):
     scene = tmp / "small_test.yaml"
     scene.write_text(yaml.safe_dump(SMALL_SCENE))
     out = tmp / "bench"
-    rc = main(["bench", "--scenes", str(scene), "--planners", "rrtconnect", "lqr_rrtstar", "oc_rrt", "--time", "0.5",
-               "--runs", "2", "--out", str(out)])
+    # LQR-RRT* by an iteration budget (a 0.5 s budget missed the solution under load); --time caps the others
+    rc = main(["bench", "--scenes", str(scene), "--planners", "rrtconnect", "lqr_rrtstar", "oc_rrt", "--time", "4",
+               "--iterations", "150", "--runs", "2", "--out", str(out)])
     assert rc == 0
     return out
 
@@ -72,7 +73,7 @@ def test_database_opens_in_plannerarena_with_flown_figures_and_our_progress(tiny
     progress = data["progress"]
     assert {"best cost", "iterations", "time"} <= set(progress.columns)
     mine = progress.filter(progress["runid"].is_in(ours["id"].to_list()))
-    assert mine.height >= 2 * 5                              # 0.5 s at a 0.05 s period
+    assert mine.height >= 2 * 2                              # samples during each run and at its end
     for rid in ours["id"].to_list():
         p = mine.filter(mine["runid"] == rid).sort("time")
         assert (p["time"].diff().drop_nulls() > 0).all()

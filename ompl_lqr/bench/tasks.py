@@ -17,9 +17,15 @@ must be readable on every node (shipped scene names always are).
 """
 from __future__ import annotations
 
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+
+# OMPL's log header gives the process's first RNG seed, which a long-lived process may have drawn
+# from the clock before anything seeded it; the run was seeded with --seed + run, and its log
+# says the benchmark's --seed (as a serial bench in a fresh process always did)
+SEED_LINE = re.compile(r"^\d+ is the random seed$", re.M)
 
 
 @dataclass(frozen=True)
@@ -54,16 +60,10 @@ class BenchRun:
 
 class BenchWorker:
     """A benchmark worker: ``run(task) -> BenchRun`` in a fork (``isolate="fork"``, default) of
-    this warm process (ompl, pinocchio and the scenes' robots imported once). ``seed``: OMPL's
-    first seed in this process (what every log's header reports as "the random seed", as in a
-    serial bench, where the command seeded the process with --seed)."""
+    this warm process (ompl, pinocchio and the scenes' robots imported once)."""
 
-    def __init__(self, seed: int | None = None, isolate: str = "fork"):
+    def __init__(self, isolate: str = "fork"):
         self.isolate = isolate
-        if seed is not None:
-            from ..seeding import seed_everything
-
-            seed_everything(seed)
 
     def run(self, task: BenchTask) -> BenchRun:
         from ..errors import OmplLqrError
@@ -110,16 +110,15 @@ def run_task(task: BenchTask) -> BenchRun:
         postprocess_records(planning_problem(scene, task.view), scene.keepouts, records, task.seed, task.smoother,
                             task.reference)
         annotate_log(log_path, records)
-        text = log_path.read_text()
+        text = SEED_LINE.sub(f"{task.seed} is the random seed", log_path.read_text(), count=1)
     (record,) = records
     return BenchRun(task, experiment, record, text, time.perf_counter() - t0, os.getppid())
 
 
-def make_executor(workers: int | None = None, address: str | None = None, seed: int | None = None,
-                  isolate: str = "fork"):
+def make_executor(workers: int | None = None, address: str | None = None, isolate: str = "fork"):
     """A serial executor (no ``workers``, no ``address``) or a Ray one of :class:`BenchWorker`-s."""
     from ..sweep.executors import RayExecutor, SerialExecutor
 
     if workers is None and address is None:
-        return SerialExecutor(BenchWorker, seed=seed, isolate=isolate)
-    return RayExecutor(BenchWorker, seed=seed, isolate=isolate, workers=workers, address=address)
+        return SerialExecutor(BenchWorker, isolate=isolate)
+    return RayExecutor(BenchWorker, isolate=isolate, workers=workers, address=address)

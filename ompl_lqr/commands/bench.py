@@ -107,7 +107,7 @@ def run(args) -> int:
         registry.load_config(name)
     for scene in args.scenes:
         Scene.load(scene)
-    executor = make_executor(args.workers, args.address, seed=args.seed)
+    executor = make_executor(args.workers, args.address)
     results = run_benchmark(args.scenes, args.planners, args.time, args.runs, Path(args.out), args.seed,
                             args.smoother, views=args.views, reference=args.reference, iterations=args.iterations,
                             executor=executor)
