@@ -66,7 +66,9 @@ def test_prepare_builds_a_controller_once_for_every_run(monkeypatch):
 
 def test_the_seeded_planner_seeds_only_our_planner_and_only_when_unset(monkeypatch):
     seen = []
-    monkeypatch.setattr(legs, "plan_leg", lambda robot, scene, settings, *, seed: seen.append(settings) or "planned")
+    starts = []
+    monkeypatch.setattr(legs, "plan_leg", lambda robot, scene, settings, *, seed, start_time=0.0:
+                        seen.append(settings) or starts.append(start_time) or "planned")
     base = Scenario.load("pyramid_assembly").planner
     assert plan_leg_seeded(None, None, base, seed=1234) == "planned"
     fixed = base.model_copy(update={"options": {"params": {"seed": 7}}})
@@ -76,6 +78,8 @@ def test_the_seeded_planner_seeds_only_our_planner_and_only_when_unset(monkeypat
     assert seen[0].options["params"]["seed"] == 1234 and base.options == {}
     assert seen[1].options["params"]["seed"] == 7
     assert "params" not in seen[2].options
+    plan_leg_seeded(None, None, base, seed=1234, start_time=12.5)      # a leg replanned in flight
+    assert starts == [0.0, 0.0, 0.0, 12.5]
 
 
 @pytest.mark.slow

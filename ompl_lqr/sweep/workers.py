@@ -115,7 +115,7 @@ class MissionWorker(Worker):
     def prepare(self, run: Run) -> None:
         scenario = self._scenario(run)
         robot = self._robot(scenario.robot)
-        pool = self.controllers.pool(robot, slots=len(scenario.targets()) + 1, settings=scenario.controller)
+        pool = self.controllers.pool(robot, slots=keepout_slots(scenario), settings=scenario.controller)
         try:   # payload 0 (empty) and the part's mass: one controller when the payload is a parameter
             for payload in sorted({0.0, float(scenario.part.mass)}):
                 robot.set_payload(payload)
@@ -131,7 +131,7 @@ class MissionWorker(Worker):
         seed_run(run.seed)
         scenario = self._scenario(run)
         robot = self._robot(scenario.robot)
-        slots = len(scenario.targets()) + 1
+        slots = keepout_slots(scenario)
         tracker = partial(legs.track_leg, controllers=self.controllers.view(slots))
         with self._quiet(), self._folder(run) as out:
             mission = AssemblyMission(scenario, out, robot=robot, seed=run.seed, planner=plan_leg_seeded,
@@ -140,7 +140,13 @@ class MissionWorker(Worker):
             return mx.mission_metrics(result, out, scenario.controller.dt), result.reason
 
 
-def plan_leg_seeded(robot, scene, settings, *, seed: int):
+def keepout_slots(scenario) -> int:
+    """Keep-out slots the mission's controllers need, as AssemblyMission sizes its own pool: every
+    part, the printer and every keep-out an event makes appear."""
+    return len(scenario.targets()) + 1 + sum(ev.kind == "appear" for ev in scenario.events)
+
+
+def plan_leg_seeded(robot, scene, settings, *, seed: int, **kwargs):
     """The mission's leg planner, with the leg's seed given to our planner's sampler as well (the
     mission seeds only the smoother; OMPL's planners follow OMPL's RNG, seeded per run). A bridge
     until the mission seeds its planners itself (issue 10: bit-identical runs)."""
@@ -151,7 +157,7 @@ def plan_leg_seeded(robot, scene, settings, *, seed: int):
     if registry.load_config(settings.name).is_ours and "seed" not in params:
         params["seed"] = int(seed)
         settings = settings.model_copy(update={"options": {**settings.options, "params": params}})
-    return legs.plan_leg(robot, scene, settings, seed=seed)
+    return legs.plan_leg(robot, scene, settings, seed=seed, **kwargs)   # start_time: a replanned leg
 
 
 class WarmControllers:
