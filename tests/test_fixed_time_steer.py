@@ -158,7 +158,7 @@ def test_kinodynamic_config_declares_its_settings_and_solves_the_small_world():
     assert cfg.space["steer_model"] == "fixed_time" and cfg.params["sample_rates"] is True
     pr = problem()
     assert pr.make_planner("lqr_rrtstar_kinodynamic").space.steer_model == "fixed_time"
-    res = pr.solve("lqr_rrtstar_kinodynamic", time=3.0, seed=1)
+    res = pr.solve("lqr_rrtstar_kinodynamic", iterations=200, time=120.0, seed=1)   # the same run on any load
     assert res.exact
     assert pr.checker.trajectories_free(res.states[None])[0]
     np.testing.assert_allclose(res.states[0], pr.start)

@@ -4,6 +4,7 @@ from ompl import base as ob
 
 from _planning_world import problem
 from ompl_lqr.planning.planner import LQRRRTstar
+from ompl_lqr.planning.problem import IterationBudget
 
 
 def _grown_planner(iterations=150, **kw):
@@ -68,10 +69,8 @@ def test_seeded_runs_reproduce():
         pr = problem()
         p = pr.make_planner("lqr_rrtstar", seed=7)
         pr.ss.setPlanner(p)
-        while p.iterations < 80:
-            if p.n == 0:
-                pr.ss.solve(0.05)
-            p.iterate()
+        pr.ss.solve(IterationBudget(80).condition(60.0))   # 80 iterations on any load (the cap never binds)
+        assert p.iterations == 80
         return p.tree()
 
     a, b = run(), run()

@@ -157,7 +157,7 @@ def test_planning_all_16_states_solves_printer_to_site(astrobee):
 
     problem = PlanningProblem.from_scene(Scene.load("printer_to_site"), astrobee, planned="all")
     assert problem.space.nx == 16
-    r = problem.solve("lqr_rrtstar", time=3.0, seed=0, stop_on_first=True)
+    r = problem.solve("lqr_rrtstar", iterations=3000, time=120.0, seed=0, stop_on_first=True)   # not load-dependent
     assert r.exact, r.status
     assert r.states.shape[1] == 16
     assert np.linalg.norm(r.states[-1][:3] - problem.goal[:3]) <= problem.goal_region.getThreshold()
