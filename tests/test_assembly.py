@@ -264,7 +264,7 @@ def _full_disk_after(monkeypatch, n_writes: int):
     import errno
 
     import ompl_lqr.atomic as atomic
-    import ompl_lqr.control.simulator as simulator
+    import ompl_lqr.control.simulation_log as simulation_log
     import ompl_lqr.mission.resume as resume
     import ompl_lqr.trajectory as trajectory
 
@@ -278,7 +278,7 @@ def _full_disk_after(monkeypatch, n_writes: int):
             if len(count) > n_writes:
                 raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
-    for module in (atomic, simulator, resume, trajectory):
+    for module in (atomic, simulation_log, resume, trajectory):
         monkeypatch.setattr(module, "atomic_path", full)
     return count
 

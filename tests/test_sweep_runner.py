@@ -87,3 +87,23 @@ def test_a_folder_with_results_needs_resume_and_the_same_spec(serial):
         run_sweep(SweepSpec.from_dict(changed), out, serial=True, resume=True, progress=False)
     outcome = run_sweep(SweepSpec.from_dict(SPEC), out, serial=True, resume=True, progress=False, report=False)
     assert (outcome.ran, outcome.skipped) == (0, 4)
+
+
+def test_resume_reads_the_stored_documents_through_todays_schema(serial):
+    """A field added to the scenario schema since the sweep started (stored base.yaml without it,
+    today's default) is no change; a changed value in the stored base is."""
+    out, _ = serial
+    base = yaml.safe_load((out / "base.yaml").read_text())
+    original = (out / "base.yaml").read_text()
+    try:
+        older = {k: v for k, v in base.items() if k != "events"}          # a field added later
+        older["controller"] = {k: v for k, v in base["controller"].items() if k != "realtime"}
+        (out / "base.yaml").write_text(yaml.safe_dump(older, sort_keys=False))
+        outcome = run_sweep(SweepSpec.from_dict(SPEC), out, serial=True, resume=True, progress=False, report=False)
+        assert (outcome.ran, outcome.skipped) == (0, 4)
+        other = {**base, "planner": {**base["planner"], "retries": base["planner"]["retries"] + 1}}
+        (out / "base.yaml").write_text(yaml.safe_dump(other, sort_keys=False))
+        with pytest.raises(InputError, match="changed"):
+            run_sweep(SweepSpec.from_dict(SPEC), out, serial=True, resume=True, progress=False, report=False)
+    finally:
+        (out / "base.yaml").write_text(original)

@@ -141,7 +141,7 @@ def _claim(out: Path, spec: SweepSpec, base: dict, resume: bool) -> None:
     if had:
         for name, mine in (("spec.yaml", spec_doc), ("base.yaml", base)):
             stored = read_mapping(out / name, "--resume", name) if (out / name).is_file() else None
-            if stored != _roundtrip(mine):
+            if _normalised(name, spec.kind, stored) != _normalised(name, spec.kind, _roundtrip(mine)):
                 raise InputError("--resume", str(out / name), "the spec or its base document changed since "
                                  "the sweep started: run the new spec in another --out")
     from .report import software_versions
@@ -149,6 +149,23 @@ def _claim(out: Path, spec: SweepSpec, base: dict, resume: bool) -> None:
     write_text(out / "spec.yaml", yaml.safe_dump(spec_doc, sort_keys=False))
     write_text(out / "base.yaml", yaml.safe_dump(base, sort_keys=False))
     write_json(out / "versions.json", software_versions())
+
+
+def _normalised(name: str, kind: str, doc: dict | None):
+    """``doc`` read through today's schema, so that a field added since the sweep started (with
+    its default) does not count as a change; a document today's schema refuses is a change."""
+    if doc is None:
+        return None
+    try:
+        if name == "spec.yaml":
+            return _roundtrip(SweepSpec.from_dict(doc, name).to_dict())
+        if kind == "mission":
+            from ..mission.scenario import Scenario
+
+            return _roundtrip(Scenario.from_dict(doc, name).to_dict())
+    except InputError:
+        return {"unreadable": doc}
+    return doc
 
 
 def _roundtrip(doc: dict) -> dict:
