@@ -131,14 +131,10 @@ def test_clearance_violation_fails_the_leg(tmp_path, astrobee, small_scenario):
 @pytest.mark.slow
 def test_two_part_mission_end_to_end(tmp_path, astrobee):
     """`ompl-lqr assemble --parts 2` on a small budget: every promise checked on the files."""
-    import argparse
+    from _assemble_cli import parse_assemble
 
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--seed", type=int, default=3)
-    parser.add_argument("-q", "--quiet", action="store_true")
-    assemble_command.add_arguments(parser)
     out = tmp_path / "assemble"
-    args = parser.parse_args(["--parts", "2", "--time-per-leg", "0.6", "--out", str(out), "--no-progress", "-q"])
+    args = parse_assemble(["--parts", "2", "--time-per-leg", "0.6", "--out", str(out), "--no-progress", "-q"], seed=3)
     rc = assemble_command.run(args)
     summary = json.loads((out / "summary.json").read_text())
     assert rc == 0, summary["reason"]

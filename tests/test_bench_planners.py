@@ -179,16 +179,25 @@ def test_summarise_counts_runs_stopped_early_and_compares_to_stock():
     assert table["b"]["best_stock"] == "a+swept" and table["b"]["cost_to_best_stock"] == pytest.approx(2.0)
 
 
-def test_plans_are_flown_from_the_true_moving_start():
-    from ompl_lqr.bench.flown import postprocess_records, true_start_path
+
+def _postprocessed_rrtconnect(name: str):
+    """(scene, problem, result, record) of one exact RRT-Connect plan on ``name``, post-processed
+    the benchmark's way (smoothed, re-timed from the true start, flown-checked)."""
+    from ompl_lqr.bench.flown import postprocess_records
     from ompl_lqr.bench.scenes import load_scene, planning_problem
 
-    scene = load_scene("moving_start")
+    scene = load_scene(name)
     pr = planning_problem(scene)
     result = pr.solve("rrtconnect", time=1.0)
     assert result.exact
     rec = RunRecord("e", "rrtconnect", 0, True, True, result.states, 1.0, None)
     postprocess_records(pr, scene.keepouts, [rec], seed=1, smoother="shortcut")
+    return scene, pr, result, rec
+
+def test_plans_are_flown_from_the_true_moving_start():
+    from ompl_lqr.bench.flown import true_start_path
+
+    scene, pr, result, rec = _postprocessed_rrtconnect("moving_start")
     x0 = rec.flown.x[0]
     np.testing.assert_array_equal(pr.space.project(x0), pr.start)          # velocity 0.18 m/s included
     assert np.linalg.norm(pr.space.project(x0)[6:9]) == pytest.approx(0.18)
@@ -202,16 +211,9 @@ def test_a_flight_hit_while_holding_at_the_goal_is_a_flown_collision():
     """drifting_part: the released part drifts onto the goal after a time-free plan has arrived; the
     flight reaches the goal clear of it but cannot hold there: a collision, not a flown success
     (the same criterion as the post-processing rule's ``flown_status``)."""
-    from ompl_lqr.bench.flown import postprocess_records
-    from ompl_lqr.bench.scenes import load_scene, planning_problem
     from ompl_lqr.planning.postprocess import holds_at_goal
 
-    scene = load_scene("drifting_part")
-    pr = planning_problem(scene)
-    result = pr.solve("rrtconnect", time=1.0)
-    assert result.exact
-    rec = RunRecord("e", "rrtconnect", 0, True, True, result.states, 1.0, None)
-    postprocess_records(pr, scene.keepouts, [rec], seed=1, smoother="shortcut")
+    scene, pr, result, rec = _postprocessed_rrtconnect("drifting_part")
     held = holds_at_goal(rec.flown, scene.keepouts)
     assert rec.post["flown_success"] == (rec.post["retimed_reached"] and held and rec.post["flown_min_clearance"] >= 0)
     assert rec.post["flown_collision"] == (rec.post["flown_min_clearance"] < 0 or not held)

@@ -199,18 +199,14 @@ def test_join_logs_of_one_piece_is_that_piece_and_pieces_concatenate(astrobee):
 def test_two_part_mission_with_an_appear_and_a_drift_replans_in_flight_and_stays_clear(tmp_path, astrobee):
     """`ompl-lqr assemble --scenario pyramid_replan --parts 2`: each event blocks the reference it
     meets (checked, not assumed), the robot replans in flight and splices, and every leg is clear."""
-    import argparse
     import json
 
+    from _assemble_cli import parse_assemble
     from ompl_lqr.commands import assemble as assemble_command
     from ompl_lqr.viz.replay import extract_payload
 
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("-q", "--quiet", action="store_true")
-    assemble_command.add_arguments(parser)
     out = tmp_path / "assemble"
-    args = parser.parse_args(["--scenario", "pyramid_replan", "--parts", "2", "--out", str(out), "--no-progress", "-q"])
+    args = parse_assemble(["--scenario", "pyramid_replan", "--parts", "2", "--out", str(out), "--no-progress", "-q"])
     rc = assemble_command.run(args)
     summary = json.loads((out / "summary.json").read_text())
     assert rc == 0 and summary["status"] == "complete" and summary["parts_placed"] == 2, summary["reason"]

@@ -108,13 +108,9 @@ def test_sigterm_interrupts_the_mission_and_says_so(tmp_path):
 
 
 def _parse(argv):
-    import argparse
+    from _assemble_cli import parse_assemble
 
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("-q", "--quiet", action="store_true")
-    assemble_command.add_arguments(parser)
-    return parser.parse_args(argv)
+    return parse_assemble(argv)
 
 
 def test_effective_status_trusts_only_a_live_process(tmp_path):
