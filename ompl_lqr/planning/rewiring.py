@@ -49,7 +49,8 @@ def rewire(p, i_new: int, near: np.ndarray) -> int:
     cand = near[(near != p.nodes.parent[i_new]) & (near != i_new)]
     # never an ancestor of the new node (a cycle): with near-zero edge costs (fixed_time edges
     # resting at the goal cost ~0 about it) rounding can make one look cheaper
-    cand = cand[~np.isin(cand, p.nodes.ancestors([i_new], p.nodes.n))]
+    chain = set(p.nodes.path(i_new))    # the new node's ancestors: one walk up its branch (hot path)
+    cand = cand[np.fromiter((int(c) not in chain for c in cand), bool, cand.size)]
     if cand.size == 0:
         return 0
     x_new, c_new = p.nodes.X[i_new], p.nodes.cost[i_new]
