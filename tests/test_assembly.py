@@ -127,6 +127,28 @@ def test_clearance_violation_fails_the_leg(tmp_path, astrobee, small_scenario):
     assert leg.clearance["min_clearance_m"] < 0 and "touches keep-out 'printer'" in leg.reason
 
 
+def test_a_leg_starting_faster_than_the_bounds_plans_from_where_the_robot_is(tmp_path, astrobee, small_scenario):
+    """After a grasp of an unknown payload the base may still turn faster than the planning bounds
+    (0.27-0.44 rad/s in the issue-11 Monte Carlo): the next leg's scene raises its bounds to cover
+    the start instead of refusing it, and says so in the leg's planning record and scene file."""
+    yaw_rate = astrobee.layout.attitude_rate.start + 2
+
+    def spinning(robot, reference, x0, keepouts, settings, **kw):
+        tracked = perfect_track(robot, reference, x0, keepouts, settings, **kw)
+        tracked.flown.x[-1, yaw_rate] = 0.35
+        return tracked
+
+    scenario = small_scenario.with_overrides(parts=1)
+    result = AssemblyMission(scenario, tmp_path, robot=astrobee, planner=straight_plan,
+                             tracker=spinning, progress=False).run()
+    assert result.status == "complete", result.reason
+    first, to_place = result.legs[0], result.legs[2]
+    assert "bounds_raised" not in first.planning                     # started at rest
+    assert to_place.planning["bounds_raised"]["attitude_rate"] == pytest.approx([0.1745, 0.1745, 0.3675])
+    written = (tmp_path / "legs" / to_place.name / "scene.yaml").read_text()
+    assert "0.3675" in written
+
+
 # ---------------------------------------------------------------------------- the real thing
 @pytest.mark.slow
 def test_two_part_mission_end_to_end(tmp_path, astrobee):

@@ -187,11 +187,28 @@ def test_from_scene_takes_a_moving_start_at_a_start_time(astrobee):
     assert np.all(pr_full.space.x_fixed[lay.joint_rates] == 0.0)
     pose = Pose(position=(0.75, 0.0, 0.0), velocity=(0.1, 0.0, 0.0))
     np.testing.assert_array_equal(PlanningProblem.from_scene(scene, astrobee, start=pose).start[6:9], [0.1, 0, 0])
-    for bad, field in ((np.zeros(5), "start"), (np.r_[base[:6], 0.5, 0, 0, 0, 0, 0], "start"),
-                       (np.r_[0.4, 0, 0, base[3:]], "start")):          # wrong size, too fast, at the printer
+    for bad, field in ((np.zeros(5), "start"), (np.r_[0.4, 0, 0, base[3:]], "start")):   # wrong size, at the printer
         with pytest.raises(InputError) as err:
             PlanningProblem.from_scene(scene, astrobee, start=bad)
         assert err.value.field == field
+
+
+def test_a_start_faster_than_the_bounds_is_planned_from(astrobee):
+    """A robot in flight may be faster than the nominal limits (0.2 m/s, 10 deg/s): the planning box
+    is raised to cover it (5 % slack), only on those axes, and the plan starts at that state."""
+    from ompl_lqr.scene import Scene
+
+    scene = Scene.load("printer_to_site")
+    base = scene.start.base_state()
+    base[6], base[11] = 0.3, -0.4                        # 0.3 m/s, 0.4 rad/s (about 23 deg/s)
+    pr = PlanningProblem.from_scene(scene, astrobee, start=base)
+    low, high = pr.space.low, pr.space.high
+    np.testing.assert_allclose(high[6:12], [0.315, 0.2, 0.2, 0.1745, 0.1745, 0.42])
+    np.testing.assert_allclose(low[6:12], -high[6:12])
+    np.testing.assert_array_equal(low[:6], scene.bounds.base_box()[0][:6])
+    r = pr.solve("lqr_rrtstar", iterations=3000, time=120.0, seed=0, stop_on_first=True)
+    assert r.exact, r.status
+    np.testing.assert_array_equal(r.states[0], base)
 
 
 def test_planning_from_a_moving_start_toward_a_keep_out(astrobee):

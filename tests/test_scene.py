@@ -109,6 +109,17 @@ def test_pose_attitude_in_any_form_reads_as_roll_pitch_yaw():
         assert np.allclose(scene.start.attitude, rpy, atol=1e-12)
 
 
+def test_bounds_covering_raises_only_what_a_state_exceeds():
+    from ompl_lqr.scene.scene import Bounds
+
+    b = Bounds(position={"low": [0, 0, 0], "high": [1, 1, 1]})
+    assert b.covering([0.1, -0.2, 0.0], [0.0, 0.1, -0.1745]) is b        # inside (and on) the limits
+    raised = b.covering([0.0, -0.4, 0.1], [0.5, 0.0, 0.0])
+    assert raised.velocity == pytest.approx((0.2, 0.42, 0.2))
+    assert raised.attitude_rate == pytest.approx((0.525, 0.1745, 0.1745))
+    assert raised.position == b.position and b.velocity == (0.2,) * 3     # the original untouched
+
+
 def test_so3_scenes_take_any_pitch():
     """attitude_form: so3 lifts the Euler form's pitch limits: bounds beyond pi/2 and a goal with the
     arm straight up (pitch = pi/2) load; the same scene in the Euler form names bounds.attitude."""

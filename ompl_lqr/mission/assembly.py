@@ -199,6 +199,9 @@ class AssemblyMission:
                 planned = self.plan(robot, scene, sc.planner, seed=self.seed * 1000 + leg.index)
                 trajectories.update(planned=planned.planned, smoothed=planned.smoothed, retimed=planned.retimed)
                 leg.planning = dict(planned.stats)
+                if scene.bounds != sc.bounds:       # the robot was faster than the nominal limits
+                    leg.planning["bounds_raised"] = {"velocity": list(scene.bounds.velocity),
+                                                     "attitude_rate": list(scene.bounds.attitude_rate)}
                 if planned.waypoints is not None:
                     result.waypoints[leg.name] = (planned.waypoint_times, planned.waypoints)
                 reference = planned.retimed
@@ -301,13 +304,14 @@ class AssemblyMission:
                    held: list[dict] = (), file: str | None = "scene.yaml") -> Scene:
         """The leg as a planning scene (written to ``legs/<leg>/<file>`` to re-plan it alone; None:
         not written): the active keep-outs (on the leg's clock), the carried part's ``held`` ones, the
-        ball grown by ``planning_margin``."""
+        ball grown by ``planning_margin``, the bounds raised to cover a start faster than them
+        (:meth:`Bounds.covering`: the plan starts where the robot is)."""
         sc, lay = self.scenario, self.robot.layout
         doc = {
             "name": f"{sc.name}_{leg.name}",
             "description": f"leg {leg.index} of mission {sc.name}: {leg.kind} for part {leg.part}",
             "robot": sc.robot,
-            "bounds": sc.bounds.model_dump(mode="json"),
+            "bounds": sc.bounds.covering(x[lay.linear_velocity], x[lay.attitude_rate]).model_dump(mode="json"),
             "start": _pose(x, lay),
             "goal": _pose(goal, lay),
             "obstacles": {

@@ -85,8 +85,7 @@ class LegFlight:
                       "leg_time_s": te}
             self.replans.append(record)
             local = shifted(keep, -self.t0)
-            free = self.planned and reference_free(ref, te, self._scene(
-                within_bounds(x, mission.scenario.bounds, mission.robot.layout), local).keepouts)
+            free = self.planned and reference_free(ref, te, self._scene(x, local).keepouts)
             record["reference_free"] = bool(free) if self.planned else None
             if not self.planned:
                 record.update(replanned=False, reason="a manipulation leg (no planner): flown on with the new keep-outs")
@@ -167,8 +166,7 @@ class LegFlight:
     def _plan(self, x_pred, keep, tp: float, settings, attempt: int):
         m = self.mission
         local = shifted(keep, -self.t0)
-        start = within_bounds(x_pred, m.scenario.bounds, m.robot.layout)
-        scene = self._scene(start, local, f"replan{len(self.new_references)}_{attempt}_scene.yaml")
+        scene = self._scene(x_pred, local, f"replan{len(self.new_references)}_{attempt}_scene.yaml")
         seed = m.seed * 1000 + self.leg.index + 100_000 * (len(self.replans) * 10 + attempt + 1)
         return m.plan(m.robot, scene, settings, seed=seed, start_time=tp)
 
@@ -219,15 +217,6 @@ def hold_reference(x, t: float, duration: float, robot) -> Trajectory:
     held[robot.layout.rates] = 0.0
     return Trajectory(np.array([t, t + duration]), np.stack([held, held]), np.zeros((2, robot.nu)),
                       {"kind": "retimed", "source": "hover"})
-
-
-def within_bounds(x, bounds, layout) -> np.ndarray:
-    """``x`` with its base velocity and rates clipped into the planning bounds (a tracked state
-    may overshoot them by a little; the plan starts from the clipped state)."""
-    x = np.array(x, dtype=float)
-    for idx, box in ((layout.linear_velocity, bounds.velocity_box), (layout.attitude_rate, bounds.attitude_rate_box)):
-        x[idx] = np.clip(x[idx], box.low, box.high)
-    return x
 
 
 def join_logs(logs: list[SimulationLog]) -> SimulationLog:

@@ -167,7 +167,7 @@ class PlanningProblem:
             return cls._from_scene_so3(scene, robot, planned, goal_tolerance, goal_metric, start, start_time,
                                        **space_settings)
         x_start, x_goal = start_state(scene.start.state(lay), start, lay), scene.goal.state(lay)
-        return cls._from_states(scene, robot, x_start, x_goal, scene.bounds.base_box(), planned, goal_tolerance,
+        return cls._from_states(scene, robot, x_start, x_goal, _box_from(scene, x_start, lay), planned, goal_tolerance,
                                 goal_metric, start_time, **space_settings)
 
     @classmethod
@@ -186,7 +186,7 @@ class PlanningProblem:
         if start is not None:
             x_start = start_state(x_start, start, lay)
         x_goal = robot.state_from_euler(scene.goal.state(lay), "goal")
-        low, high = scene.bounds.base_box()
+        low, high = _box_from(scene, x_start, lay)
         low[3:6], high[3:6] = -np.pi, np.pi
         return cls._from_states(scene, robot, x_start, x_goal, (low, high), planned, goal_tolerance, goal_metric,
                                 start_time, **space_settings)
@@ -295,6 +295,13 @@ def _positive_seconds(value) -> float:
     if not (np.isfinite(seconds) and seconds > 0):
         raise InputError("time", value, "must be a finite number of seconds > 0")
     return seconds
+
+
+def _box_from(scene, x_start, layout) -> tuple[np.ndarray, np.ndarray]:
+    """The scene's base-state box, its velocity and rate bounds raised to cover a faster start
+    (:meth:`~ompl_lqr.scene.Bounds.covering`): a plan starts where the robot is."""
+    bounds = scene.bounds.covering(x_start[layout.linear_velocity], x_start[layout.attitude_rate])
+    return bounds.base_box()
 
 
 def start_state(scene_start: np.ndarray, start, layout) -> np.ndarray:

@@ -82,6 +82,19 @@ class Bounds(Spec):
                              f"pitch bounds must lie strictly inside (-pi/2, pi/2) (got [{box.low[1]}, {box.high[1]}]); "
                              "attitude_form: so3 lifts this")
 
+    def covering(self, velocity, attitude_rate, slack: float = 1.05) -> "Bounds":
+        """These bounds with the velocity and rate magnitudes raised (to ``slack`` times) where a state's
+        ``velocity`` / ``attitude_rate`` exceed them: a robot in flight may be faster than the
+        nominal limits (after a grasp of an unknown payload, say), and a plan must start where it
+        is. Bounds the state already meets come back unchanged (the same object)."""
+        raised = {}
+        for name, value in (("velocity", velocity), ("attitude_rate", attitude_rate)):
+            limit = np.asarray(getattr(self, name), dtype=float)
+            need = np.abs(np.asarray(value, dtype=float))
+            if np.any(need > limit):
+                raised[name] = tuple(float(v) for v in np.where(need > limit, slack * need, limit))
+        return self.model_copy(update=raised) if raised else self
+
     @property
     def velocity_box(self) -> Box:
         return _symmetric_box(self.velocity)
