@@ -37,13 +37,15 @@ def true_start_path(problem, states: np.ndarray) -> np.ndarray:
     return states
 
 
-def postprocess_records(problem, keepouts, records, seed: int, smoother: str, reference: str = "path") -> None:
+def postprocess_records(problem, keepouts, records, seed: int, smoother: str, reference: str = "path",
+                        refine: bool = False) -> None:
     """Post-process every exact run of ``records`` on ``problem`` (the planner's view of the scene:
     its checker guides the shortcuts) and fly-check it against ``keepouts`` (the true ones); fills
-    ``record.post`` and ``record.flown`` (the re-timed closed loop, full robot state)."""
+    ``record.post`` and ``record.flown`` (the re-timed closed loop, full robot state); ``refine``:
+    then LQ-refine each kept flight (:mod:`..planning.refine`), the same for every planner."""
     from ..planning.postprocess import PostprocessOptions, holds_at_goal, postprocess
 
-    options = PostprocessOptions(smoother=smoother, reference=reference)
+    options = PostprocessOptions(smoother=smoother, reference=reference, refine=refine)
     for r in records:
         if not r.exact or r.states is None or len(r.states) < 2:
             continue

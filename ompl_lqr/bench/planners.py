@@ -281,13 +281,15 @@ def run_experiment(spec, view: str, group: str, names: list[str], seed: int, max
 
 
 def benchmark_tasks(scenes, planners, max_time: float, runs: int, seed: int, views=DEFAULT_VIEWS,
-                    smoother: str = "shortcut", reference: str = "path", iterations: int | None = None) -> list:
+                    smoother: str = "shortcut", reference: str = "path", iterations: int | None = None,
+                    refine: bool = False) -> list:
     """Every run of the benchmark as a :class:`~.tasks.BenchTask`, scene by scene, view, group,
     planner, run."""
     from .tasks import BenchTask
 
     groups = group_by_objective(planners)
-    return [BenchTask(str(spec), view, group, name, k, int(seed), float(max_time), iterations, smoother, reference)
+    return [BenchTask(str(spec), view, group, name, k, int(seed), float(max_time), iterations, smoother, reference,
+                      refine)
             for spec in scenes for view in views_of(load_scene(spec), views)
             for group, names in groups.items() for name in names for k in range(int(runs))]
 
@@ -295,7 +297,7 @@ def benchmark_tasks(scenes, planners, max_time: float, runs: int, seed: int, vie
 def run_benchmark(scenes=BENCH_SCENES, planners=DEFAULT_PLANNERS, max_time: float = 10.0, runs: int = 20,
                   out: Path = Path("runs/bench"), seed: int = 1, smoother: str = "shortcut",
                   views=DEFAULT_VIEWS, reference: str = "path", iterations: int | None = None,
-                  executor=None) -> dict:
+                  refine: bool = False, executor=None) -> dict:
     """The whole benchmark (module doc) on ``executor`` (:func:`.tasks.make_executor`; default: in
     this process, a fork per run); returns {scene: summary table}; writes into ``out``: every
     run's annotated OMPL log (``run_logs/``), one merged log per experiment and planner,
@@ -307,7 +309,7 @@ def run_benchmark(scenes=BENCH_SCENES, planners=DEFAULT_PLANNERS, max_time: floa
 
     out = Path(out)
     (out / "run_logs").mkdir(parents=True, exist_ok=True)
-    tasks = benchmark_tasks(scenes, planners, max_time, runs, seed, views, smoother, reference, iterations)
+    tasks = benchmark_tasks(scenes, planners, max_time, runs, seed, views, smoother, reference, iterations, refine)
     scene_names = {str(spec): load_scene(spec).name for spec in scenes}
     order = {task: i for i, task in enumerate(tasks)}
     per_scene: dict[str, list] = {name: [] for name in scene_names.values()}
@@ -339,7 +341,7 @@ def run_benchmark(scenes=BENCH_SCENES, planners=DEFAULT_PLANNERS, max_time: floa
         plot_benchmark(table, mine, out / f"{name}_benchmark.png", title=f"{name}: {runs} run(s) x {max_time:g} s")
     write_json(out / "summary.json", {"scenes": results, "planners": list(planners), "time": max_time,
                                       "iterations": iterations, "runs": runs, "seed": seed, "smoother": smoother,
-                                      "reference": reference, "views": list(views), "seconds": seconds,
+                                      "reference": reference, "refine": refine, "views": list(views), "seconds": seconds,
                                       "executor": ex.name, "workers": ex.workers,
                                       "runs_per_worker": sorted(by_worker.values(), reverse=True),
                                       "database": str(db), "logs": [str(p) for p in logs]})

@@ -40,6 +40,7 @@ class BenchTask:
     iterations: int | None
     smoother: str = "shortcut"
     reference: str = "path"
+    refine: bool = False   # LQ-refine every kept flight (planning/refine.py)
 
     @property
     def label(self) -> str:
@@ -108,7 +109,7 @@ def run_task(task: BenchTask) -> BenchRun:
                                              task.max_time, 1, log_path, first_run=task.run,
                                              iterations=task.iterations)
         postprocess_records(planning_problem(scene, task.view), scene.keepouts, records, task.seed, task.smoother,
-                            task.reference)
+                            task.reference, refine=task.refine)
         annotate_log(log_path, records)
         text = SEED_LINE.sub(f"{task.seed} is the random seed", log_path.read_text(), count=1)
     (record,) = records

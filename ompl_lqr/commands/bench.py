@@ -48,6 +48,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--reference", default="path", choices=("path", "trajectory"),
                         help="re-time the smoothed path (default) or follow the planner's own timed "
                              "trajectory where it has one (LQR-RRT*, control planners)")
+    parser.add_argument("--refine", action="store_true",
+                        help="then LQ-refine every planner's kept flight among the keep-outs and fly the "
+                             "refinement where it is free and cheaper (planning/refine.py)")
 
 
 def _cell(row: dict, key: str, fmt: str = "{:.3g}") -> str:
@@ -110,7 +113,7 @@ def run(args) -> int:
     executor = make_executor(args.workers, args.address)
     results = run_benchmark(args.scenes, args.planners, args.time, args.runs, Path(args.out), args.seed,
                             args.smoother, views=args.views, reference=args.reference, iterations=args.iterations,
-                            executor=executor)
+                            refine=args.refine, executor=executor)
     seconds = json.loads((Path(args.out) / "summary.json").read_text()).get("seconds")
     (Path(args.out) / "summary.md").write_text(format_markdown(results, seconds))
     print(format_table(results, seconds))

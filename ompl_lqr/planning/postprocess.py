@@ -35,6 +35,7 @@ from ..errors import InputError
 from ..scene.clearance import densify_polyline, is_moving, polyline_clearance
 from ..scene.moving import hold_values, split_moving
 from .objective import path_cost
+from .refine import RefineOptions, refine
 from .retiming import RetimingOptions, RetimingResult, retime_path, track_reference, trajectory_cost
 from .smoothing import (PolylineCheck, SmoothingResult, lqr_shortcut, ompl_shortcut, path_length, random_shortcut,
                         segment_test, tracker_steer)
@@ -73,6 +74,8 @@ class PostprocessOptions:
     #                                   planner's own time-parameterised trajectory when one is given
     fallback: bool = True             # a flight that collides: fly the fallbacks (module doc) in turn
     timed: TimedOptions = field(default_factory=TimedOptions)   # the timed shortcut fallback
+    refine: bool = False              # then LQ-refine the kept flight among the keep-outs (refine.py)
+    refinement: RefineOptions = field(default_factory=RefineOptions)
 
 
 @dataclass
@@ -201,6 +204,8 @@ def postprocess(problem, states, *, rng: np.random.Generator,
         if options.fallback:
             sm, rt, route = _apply_rule(problem, (route, sm, rt), tried,
                                         _fallbacks(problem, states, trajectory, tracker, ropts, options, rng, x0))
+    if options.refine:
+        rt, route = _refined(problem, rt, route, tried, tracker, ropts, options.refinement, x0)
     seconds = time.perf_counter() - t0
     traj = rt.trajectory
     traj.meta.update({"planned_states": space.planned.tolist(), "smoother": sm.method})
@@ -253,6 +258,23 @@ def _apply_rule(problem, first, tried: list, fallbacks):
             best, best_cost = (name, sm, rt), cost
     name, sm, rt = best
     return sm, rt, name
+
+
+def _refined(problem, rt: RetimingResult, route: str, tried: list, tracker, ropts, options: RefineOptions, x0):
+    """The kept flight, or its LQ refinement (:mod:`.refine`) flown the same way when that flight is
+    collision-free, holds at the goal and costs less (route ``refined``)."""
+    keepouts = problem.checker.keepouts
+    if not _flown_ok(rt, keepouts):
+        return rt, route
+    tried.append("refined")
+    reference = refine(problem, rt.trajectory, options)
+    if reference is None:
+        return rt, route
+    flown = track_reference(tracker, reference, ropts, keepouts=keepouts, x0=x0)
+    cost = lambda r: flown_costs(problem.space, r)["lqr_cost"]
+    if _flown_ok(flown, keepouts) and cost(flown) < cost(rt):
+        return flown, "refined"
+    return rt, route
 
 
 def _flown_ok(rt: RetimingResult, keepouts) -> bool:
