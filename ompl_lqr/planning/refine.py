@@ -12,7 +12,8 @@ the planned model linearised about the goal (hover: the locked-arm base), with
 * every keep-out near the current iterate replaced at each step by the half-space beyond its
   tangent plane there (an ellipsoid: the plane at the boundary point along the ray from its centre,
   at the centre's position at that step's time, so moving keep-outs count where they are; a mesh:
-  the plane through its closest point, the robot ball and ``margin`` off). Each half-space lies
+  :meth:`~ompl_lqr.scene.mesh.MeshObstacle.separating_planes`, moved out by the robot ball; each
+  plane moved ``margin`` further). Each half-space lies
   outside its (convex) keep-out, so every iterate that meets them is free at the samples;
 * a trust region on the positions (``trust`` metres from the last iterate), and the discrete LQR
   tail as the terminal cost.
@@ -54,7 +55,7 @@ def refine(problem, flight: Trajectory, options: RefineOptions = RefineOptions()
         raise InputError("problem", space.nx, "refinement plans the 12-state base (planned='base')")
     h = options.h
     t0 = float(problem.start_time)
-    N = int(np.ceil((flight.t[-1] - flight.t[0] + options.extra_time) / h))
+    N = int(np.ceil((flight.t[-1] - flight.t[0] + options.extra_time) / h - 1e-9))
     times = t0 + h * np.arange(N + 1)
     warm = np.array([space.project(flight.state_at(min(t, flight.t[-1])))[:3] for t in times])
     qp = _LQProblem(problem, N, h)
@@ -124,8 +125,8 @@ class _LQProblem:
         hi = np.concatenate([hi0, w + trust, np.full(len(rows), np.inf)])
         solver = osqp.OSQP()
         solver.setup(self.P, np.zeros(self.n_z), A, lo, hi, verbose=False, eps_abs=1e-5, eps_rel=1e-5,
-                     max_iter=20_000, polish=True)
-        res = solver.solve()
+                     max_iter=20_000, polishing=True)
+        res = solver.solve(raise_error=False)
         if res.info.status not in ("solved", "solved inaccurate") or res.x is None:
             return None
         z = res.x
@@ -153,17 +154,14 @@ def _planes(keepouts, points: np.ndarray, times: np.ndarray, options: RefineOpti
             offsets.append(n @ centres[k, j] + np.sqrt(q[k, j]) / norm + options.margin)
     radius = keepouts.inflation.robot_radius
     for obstacle in keepouts.meshes.obstacles:
-        import trimesh
-
-        closest, dist, _ = trimesh.proximity.closest_point(obstacle.mesh, points)
-        inside = obstacle.mesh.contains(points) if obstacle.mesh.is_watertight else np.zeros(len(points), bool)
-        for k in np.nonzero(dist - radius < options.near)[0]:
-            if k == 0 or dist[k] < 1e-9:
+        n_all, b_all = obstacle.separating_planes(points)
+        gap = np.einsum("ij,ij->i", n_all, points) - b_all - radius
+        for k in np.nonzero(gap < options.near)[0]:
+            if k == 0:
                 continue
-            n = (points[k] - closest[k]) / dist[k] * (-1.0 if inside[k] else 1.0)
             rows.append(k)
-            normals.append(n)
-            offsets.append(n @ closest[k] + radius + options.margin)
+            normals.append(n_all[k])
+            offsets.append(b_all[k] + radius + options.margin)
     if not rows:
         return np.zeros(0, int), np.zeros((0, 3)), np.zeros(0)
     return np.asarray(rows), np.asarray(normals), np.asarray(offsets)

@@ -100,6 +100,23 @@ class MeshObstacle:
         normals, offsets = _facet_planes(self.mesh)
         return (points @ normals.T - offsets).max(axis=1)
 
+    def separating_planes(self, points: Array) -> tuple[Array, Array]:
+        """(normals (N, 3), offsets (N,)) for points (N, 3) outside the solid: a plane per point with
+        the solid in n'x <= offset and the point beyond it. A box: the plane through the closest
+        surface point, normal to the way to the point; a hull: its facet plane the point is
+        farthest beyond (the hull lies behind every facet plane)."""
+        points = np.atleast_2d(np.asarray(points, float))
+        if self.is_box:
+            R, c = self.transform[:3, :3], self.transform[:3, 3]
+            half = 0.5 * np.asarray(self.geometry.side, float)
+            closest = c + np.clip((points - c) @ R, -half, half) @ R.T
+            away = points - closest
+            normals = away / np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-12)
+            return normals, np.einsum("ij,ij->i", normals, closest)
+        normals, offsets = _facet_planes(self.mesh)
+        best = np.argmax(points @ normals.T - offsets, axis=1)
+        return normals[best], offsets[best]
+
     def enclosing_ellipsoid(self) -> tuple[Array, Array]:
         """(center, P) of an ellipsoid containing the solid: the oriented bounding box's ellipsoid with
         semi-axes sqrt(3) x half-extents (passes through the box corners), for the MPC's Eq. (ellcon)."""
