@@ -62,6 +62,28 @@ def test_mesh_file_is_a_solid_hull(tmp_path, rng):
     assert not from_file.is_free([1.0, 0.0, 0.0], radius=0.05)  # a ball deep inside is caught
 
 
+@pytest.mark.parametrize("kind", ["box", "hull"])
+def test_separating_planes_put_the_solid_behind_and_the_point_beyond(tmp_path, rng, kind):
+    """Every plane has all the solid's vertices on n'x <= offset and its point beyond; for a box the
+    plane's distance to the point is the exact distance (brute force, the box frame)."""
+    size, center, rpy = BOXES[1]
+    if kind == "box":
+        obstacle = MeshObstacle.box(size, center, rpy)
+    else:
+        path = tmp_path / "hull.stl"
+        trimesh.creation.icosphere(subdivisions=1, radius=0.4).export(path)
+        obstacle = MeshObstacle.from_file(path, center=center)
+    pts = rng.uniform(-0.5, 3.0, (300, 3))
+    pts = pts[MeshKeepOuts([obstacle]).is_free(pts)]
+    normals, offsets = obstacle.separating_planes(pts)
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
+    assert np.all(obstacle.mesh.vertices @ normals.T <= offsets + 1e-9)
+    gap = np.einsum("ij,ij->i", normals, pts) - offsets
+    assert np.all(gap > 0)
+    if kind == "box":
+        np.testing.assert_allclose(gap, box_signed_distance(pts, size, center, rpy), atol=1e-9)
+
+
 def test_missing_mesh_file_names_the_path(tmp_path):
     with pytest.raises(SceneError) as info:
         MeshObstacle.from_file(tmp_path / "nope.stl")
