@@ -87,3 +87,30 @@ def test_replay_renders_in_headless_chromium(html_file, tmp_path):
     subprocess.run(flags + ["--virtual-time-budget=10000", "--window-size=1200,800", f"--screenshot={shot}", url],
                    capture_output=True, timeout=120)
     assert shot.is_file() and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_placed_part_that_drifts_is_drawn_where_the_drift_takes_it(mission, astrobee):
+    """A drift event on placed part 0 (mission clock, after its release): the replay draws the part
+    at its placed centre before the drift and moved by velocity x time during it (and then where it
+    stopped); it is not drawn a second time among the event keep-outs."""
+    from types import SimpleNamespace
+
+    from ompl_lqr.mission.events import EventSpec
+    from ompl_lqr.mission.report import event_keepouts
+
+    part = mission.timeline.parts[0]
+    start = part.released_at + 2.0
+    v = np.array([0.01, -0.02, 0.005])
+    drift = EventSpec(at=start, kind="drift", keepout={"name": "part_0", "velocity": v.tolist(), "duration": 4.0})
+    result = SimpleNamespace(events=[{"event": 0, "time_s": start}], timeline=mission.timeline,
+                             scenario=SimpleNamespace(events=[drift], part=mission.scenario.part))
+    payload = build_payload(mission.timeline, astrobee, mission.scenario, frame_step=0.5,
+                            keepouts=event_keepouts(result))
+    t = np.array(payload["times"])
+    centers = np.array(payload["parts"]["centers"])[:, 0]
+    status = np.array(payload["parts"]["status"])[:, 0]
+    placed = status == STATUS_CODES["placed"]
+    expected = part.placed_at + v * np.clip(t - start, 0.0, 4.0)[:, None]
+    assert placed.any() and (t[placed] > start + 4.0).any()
+    np.testing.assert_allclose(centers[placed], expected[placed], atol=1e-4)
+    assert payload["keepouts"] == []

@@ -342,15 +342,20 @@ def write_outputs(result, robot, out_dir: str | Path, *, replay_step: float = 0.
 
 def event_keepouts(result):
     """(EllipsoidSet on the mission clock, appear times) of the keep-outs the scenario's events
-    made, with their drifts, replayed from the run's event log (for the replay)."""
+    made, with their drifts, replayed from the run's event log (for the replay). A placed part that
+    drifts is in it too (``part_<i>``, from its release, where it was placed): the replay moves it."""
     from ..scene import EllipsoidSet, KeepOuts
     from .events import apply_event
 
     keep, since = KeepOuts.build(EllipsoidSet.empty()), {}
     for entry in result.events:
         event = result.scenario.events[entry["event"]]
+        name = event.keepout.name
         if event.kind == "appear":
-            since[event.keepout.name] = entry["time_s"]
-        if event.keepout.name in since:      # a drifting placed part is drawn where it was placed
-            keep = apply_event(keep, event, entry["time_s"], entry["event"])
+            since[name] = entry["time_s"]
+        elif name not in since and name.startswith("part_"):
+            part = result.timeline.parts[int(name.split("_")[1])]
+            keep = keep.with_part(part.placed_at, result.scenario.part.matrix(), name=name)
+            since[name] = part.released_at
+        keep = apply_event(keep, event, entry["time_s"], entry["event"])
     return keep.physical, [since[n] for n in keep.physical.names]

@@ -47,6 +47,7 @@ def build_payload(timeline, robot, scenario, trajectories: dict | None = None, f
         parts = timeline.part_states(float(tk), ee)
         centers.append([c for _, c in parts])
         status.append([STATUS_CODES[s] for s, _ in parts])
+    centers = _drifted_parts(np.asarray(centers, dtype=float).reshape(len(t), -1, 3), status, keepouts, t)
     paths = []
     for leg, kinds in (trajectories or {}).items():
         for kind in ("planned", "smoothed"):
@@ -63,7 +64,7 @@ def build_payload(timeline, robot, scenario, trajectories: dict | None = None, f
         "arm": _round(np.asarray(arm).reshape(len(t), -1, 3)),
         "base_size": list(map(float, size)),
         "parts": {"semi_axes": list(scenario.part.semi_axes),
-                  "centers": _round(np.asarray(centers, dtype=float).reshape(len(t), -1, 3)),
+                  "centers": _round(centers),
                   "status": np.asarray(status, dtype=int).reshape(len(t), -1).tolist(),
                   "targets": _round(np.array([p.target for p in timeline.parts]).reshape(-1, 3))},
         "printer": {"center": list(scenario.printer.center), "size": scenario.printer.size},
@@ -85,13 +86,33 @@ def _replan_mark(record: dict) -> dict:
             "xyz": attempts[0]["predicted_start"] if attempts else None}
 
 
+def _event_centers(ells, t) -> np.ndarray:
+    return ells.centers_at(t, len(t)) if ells.has_motion else np.broadcast_to(ells.centers, (len(t), len(ells), 3))
+
+
+def _drifted_parts(centers: np.ndarray, status, keepouts, t) -> np.ndarray:
+    """Placed parts that an event set drifting (``part_<i>`` among the event keep-outs) drawn where
+    the drift has taken them, frame by frame."""
+    if keepouts is None or not len(keepouts[0]):
+        return centers
+    ells = keepouts[0]
+    moved = _event_centers(ells, t)
+    placed = np.asarray(status, dtype=int).reshape(len(t), -1) == STATUS_CODES["placed"]
+    for k, name in enumerate(ells.names):
+        if name.startswith("part_") and int(name.split("_")[1]) < centers.shape[1]:
+            i = int(name.split("_")[1])
+            centers[placed[:, i], i] = moved[placed[:, i], k]
+    return centers
+
+
 def _event_keepouts(keepouts, t) -> list[dict]:
+    """The keep-outs events made (placed parts that drift are drawn as parts, not here)."""
     if keepouts is None or not len(keepouts[0]):
         return []
     ells, since = keepouts
-    centers = ells.centers_at(t, len(t)) if ells.has_motion else np.broadcast_to(ells.centers, (len(t), len(ells), 3))
+    centers = _event_centers(ells, t)
     return [{"name": name, "since": float(since[k]), "semi_axes": (1.0 / np.sqrt(np.diag(ells.P[k]))).tolist(),
-             "centers": _round(centers[:, k])} for k, name in enumerate(ells.names)]
+             "centers": _round(centers[:, k])} for k, name in enumerate(ells.names) if not name.startswith("part_")]
 
 
 def write_replay(path: str | Path, payload: dict, title: str = "ompl-lqr assembly replay") -> Path:
