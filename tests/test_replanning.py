@@ -237,3 +237,22 @@ def test_two_part_mission_with_an_appear_and_a_drift_replans_in_flight_and_stays
     payload = extract_payload((out / "replay.html").read_text())
     assert len(payload["replans"]) == 2 and all(m["xyz"] for m in payload["replans"])
     assert [k["name"] for k in payload["keepouts"]] == ["debris"]
+
+
+def test_an_event_in_the_way_of_the_arm_alone_blocks_the_reference(astrobee):
+    """Flying along +y with the arm retracted (the end-effector 0.315 m out along -x), debris
+    appears on the end-effector's way but 0.315 m from the base's: the base ball clears it (its
+    inflated keep-out is 0.286 m), the arm would not, so the rest of the reference is blocked and
+    the robot replans."""
+    ref = line(astrobee, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    ee = astrobee.end_effector_position(ref.x[0]) - ref.x[0, :3]
+    assert ee == pytest.approx([-0.315, 0.0, 0.0], abs=1e-6)
+    debris_at = [ee[0], 0.7, 0.0]
+    stand = Stand(astrobee, [{"at": 2.0, "kind": "appear",
+                              "keepout": {"name": "debris", "center": debris_at, "semi_axes": [0.03] * 3}}])
+    keep = KeepOuts.build(EllipsoidSet.empty(), inflation=stand.scenario.inflation()).with_part(
+        debris_at, np.eye(3) / 0.03**2, name="debris")
+    assert reference_free(ref, 2.0, keep)                       # the base ball alone would fly on
+    flight = fly(stand, astrobee, ref)
+    record = flight.replans[0]
+    assert record["reference_free"] is False and record["replanned"] and len(stand.calls) == 1

@@ -2,7 +2,8 @@
 
 At an event (leg clock ``te``) the keep-outs change. The rest of the current reference is checked
 at its own times against the new keep-outs (the scene's clearance rule, the planning ball: what it
-was planned to; then the hold at its end while keep-outs still move). If it is still free the
+was planned to; then the hold at its end while keep-outs still move; and the arm links and the
+carried part, by the check a flown leg is accepted with). If it is still free the
 flight goes on (the MPCs get the new keep-outs). If not, the robot replans while it keeps flying:
 
 1. predict the state at ``te + B`` (``B`` = ``replanning.budget`` seconds) by flying the current
@@ -31,6 +32,7 @@ from ..errors import OmplLqrError, PlanningError
 from ..scene.clearance import polyline_clearance
 from ..scene.moving import hold_values, split_moving
 from ..trajectory import Trajectory
+from .acceptance import flown_clearance
 from .events import shifted
 from .legs import TrackedLeg, tracking_stats
 
@@ -85,7 +87,8 @@ class LegFlight:
                       "leg_time_s": te}
             self.replans.append(record)
             local = shifted(keep, -self.t0)
-            free = self.planned and reference_free(ref, te, self._scene(x, local).keepouts)
+            free = self.planned and reference_free(ref, te, self._scene(x, local).keepouts) \
+                and self._bodies_clear(ref, te, local)
             record["reference_free"] = bool(free) if self.planned else None
             if not self.planned:
                 record.update(replanned=False, reason="a manipulation leg (no planner): flown on with the new keep-outs")
@@ -159,6 +162,15 @@ class LegFlight:
         tracked = m.track(m.robot, cut(ref, t), x, shifted(keep, -self.t0), self.settings, joint_targets=self.joints,
                           plant=m.robot, faults=None, until=until, u0=self.u)
         return tracked.flown.x[-1].copy()
+
+    def _bodies_clear(self, ref: Trajectory, t: float, local) -> bool:
+        """The rest of ``ref`` from ``t`` keeps the arm links and the carried part clear of ``local``
+        (the check a flown leg is accepted by, mission/acceptance.py); the base ball is
+        :func:`reference_free`'s, with the planning margin and the hold at the end."""
+        m = self.mission
+        carried = m.scenario.part.semi_axes if getattr(self.leg, "kind", None) == "to_place" else None
+        return flown_clearance(cut(ref, t), local, m.scenario.checks.clearance_step, m.robot.layout.position,
+                               robot=m.robot, bodies=getattr(m, "bodies", None), carried=carried).ok
 
     def _scene(self, x, local, name: str | None = None):
         return self.mission._leg_scene(self.leg, x, self.goal, local, held=self.held(x, local), file=name)
