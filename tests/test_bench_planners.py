@@ -180,9 +180,10 @@ def test_summarise_counts_runs_stopped_early_and_compares_to_stock():
 
 
 
-def _postprocessed_rrtconnect(name: str):
+def _postprocessed_rrtconnect(name: str, refine: bool = False):
     """(scene, problem, result, record) of one exact RRT-Connect plan on ``name``, post-processed
-    the benchmark's way (smoothed, re-timed from the true start, flown-checked)."""
+    the benchmark's way (smoothed, re-timed from the true start, flown-checked; ``refine``: then
+    LQ-refined)."""
     from ompl_lqr.bench.flown import postprocess_records
     from ompl_lqr.bench.scenes import load_scene, planning_problem
 
@@ -191,8 +192,22 @@ def _postprocessed_rrtconnect(name: str):
     result = pr.solve("rrtconnect", time=1.0)
     assert result.exact
     rec = RunRecord("e", "rrtconnect", 0, True, True, result.states, 1.0, None)
-    postprocess_records(pr, scene.keepouts, [rec], seed=1, smoother="shortcut")
+    postprocess_records(pr, scene.keepouts, [rec], seed=1, smoother="shortcut", refine=refine)
     return scene, pr, result, rec
+
+
+def test_refined_runs_carry_the_cost_before_and_after_refinement():
+    """``--refine``: the run attributes give the kept flight's cost before refinement beside the
+    flown (refined) cost; refinement only ever keeps a cheaper free flight."""
+    from ompl_lqr.bench.flown import run_attributes
+
+    scene, pr, result, rec = _postprocessed_rrtconnect("moving_start", refine=True)
+    row = run_attributes(rec)
+    assert row["flown success"] and np.isfinite(row["flown lqr cost unrefined"])
+    assert row["flown lqr cost"] <= row["flown lqr cost unrefined"]
+    assert (rec.post["route"] == "refined") == (row["flown lqr cost"] < row["flown lqr cost unrefined"])
+    plain = _postprocessed_rrtconnect("moving_start")[3]
+    assert run_attributes(plain)["flown lqr cost unrefined"] is None
 
 def test_plans_are_flown_from_the_true_moving_start():
     from ompl_lqr.bench.flown import true_start_path

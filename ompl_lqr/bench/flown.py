@@ -20,7 +20,8 @@ log = logging.getLogger(__name__)
 # run attributes (columns of Planner Arena's ``runs``) every planner's runs carry
 RUN_ATTRIBUTES = [("flown success", "BOOLEAN"), ("flown collision", "BOOLEAN"), ("flown lqr cost", "REAL"),
                   ("flown control effort", "REAL"), ("flown duration", "REAL"), ("settling time", "REAL"),
-                  ("flown min clearance", "REAL"), ("retimed reached", "BOOLEAN"), ("postprocess seconds", "REAL")]
+                  ("flown min clearance", "REAL"), ("retimed reached", "BOOLEAN"), ("postprocess seconds", "REAL"),
+                  ("flown lqr cost unrefined", "REAL")]     # --refine: the kept flight's cost before refinement
 # what LQR-RRT*'s runs add so they read like a stock optimising planner's
 OURS_RUN_ATTRIBUTES = [("best cost", "REAL"), ("iterations", "INTEGER")]
 PROGRESS_COLUMNS = [("best cost", "REAL"), ("iterations", "INTEGER"), ("time", "REAL")]
@@ -74,7 +75,8 @@ def run_attributes(record) -> dict:
            "flown collision": p.get("flown_collision"), "flown lqr cost": p.get("lqr_cost"),
            "flown control effort": p.get("control_effort"), "flown duration": p.get("retimed_duration"),
            "settling time": p.get("settling_time"), "flown min clearance": p.get("flown_min_clearance"),
-           "retimed reached": p.get("retimed_reached"), "postprocess seconds": p.get("postprocess_seconds")}
+           "retimed reached": p.get("retimed_reached"), "postprocess seconds": p.get("postprocess_seconds"),
+           "flown lqr cost unrefined": p.get("unrefined_lqr_cost")}
     row.update({"best cost": record.final.get("best_cost"), "iterations": record.final.get("iterations")})
     return row
 

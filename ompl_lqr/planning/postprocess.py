@@ -204,7 +204,9 @@ def postprocess(problem, states, *, rng: np.random.Generator,
         if options.fallback:
             sm, rt, route = _apply_rule(problem, (route, sm, rt), tried,
                                         _fallbacks(problem, states, trajectory, tracker, ropts, options, rng, x0))
+    unrefined = None
     if options.refine:
+        unrefined = flown_costs(space, rt)["lqr_cost"] if _flown_ok(rt, keepouts) else float("inf")
         rt, route = _refined(problem, rt, route, tried, tracker, ropts, options.refinement, x0)
     seconds = time.perf_counter() - t0
     traj = rt.trajectory
@@ -220,6 +222,7 @@ def postprocess(problem, states, *, rng: np.random.Generator,
     if status != "reached":   # a flight that collides or never arrives has no comparable cost (a failure)
         costs.update(lqr_cost=float("inf"), control_effort=float("inf"))
     costs.update(retiming_status=rt.status, flown_status=status, holds_at_goal=holds, route=route, routes_tried=tried,
+                 unrefined_lqr_cost=unrefined,
                  retiming_steps=rt.steps, postprocess_seconds=seconds,
                  reference=options.reference if trajectory is not None else "path")
     return ProcessedPath(sm, rt, costs, _clearance(states, keepouts, problem, trajectory),
