@@ -49,6 +49,7 @@ from . import runstate
 from .events import EventSchedule, motion_doc, shifted
 from .replanning import LegFlight
 from .acceptance import RobotBodies, flown_clearance
+from .charts import LegCharts
 from .margins import distinct_offsets, held_part_obstacles
 from .results import LegResult, MissionResult
 from .scenario import PartTask, Scenario
@@ -77,7 +78,11 @@ class AssemblyMission:
                  progress: bool = True):
         self.scenario = scenario
         self.out_dir = Path(out_dir)
-        self.robot = robot if robot is not None else RobotModel.load(scenario.robot)
+        self.robot = robot if robot is not None else RobotModel.load(scenario.robot, attitude=scenario.attitude_form)
+        if self.robot.attitude_form != scenario.attitude_form:
+            raise errors.InputError("robot", f"{self.robot.name} ({self.robot.attitude_form})",
+                                    f"the scenario is attitude_form: {scenario.attitude_form}: load the robot "
+                                    f"with RobotModel.load(name, attitude={scenario.attitude_form!r})")
         self.seed = int(seed)
         self.plan = planner
         # one controller per payload, keep-outs swapped per leg (slots for every part + the printer)
@@ -91,6 +96,7 @@ class AssemblyMission:
         self.robot.set_payload(0.0)
         self.plant = perturbed_robot(self.robot, mismatch.mass, mismatch.inertia) if mismatch.active else self.robot
         self.events = EventSchedule(scenario.events, scenario.controller.dt)   # keep-outs appearing / drifting
+        self.charts = LegCharts(self.robot, self.plant)      # so3: each leg's attitude chart (charts.py)
 
     # ------------------------------------------------------------------ the loop
     def run(self, *, resume: bool = False, report: bool = False) -> MissionResult:
@@ -98,6 +104,7 @@ class AssemblyMission:
         folder; ``report``: also write the figures, replay and report.md (status "complete" only
         once they are written)."""
         sc, robot = self.scenario, self.robot
+        self.charts = LegCharts(robot, self.plant)    # (so3: tasks and the start in the mission chart)
         tasks = sc.tasks(robot)            # (a scenario error comes before the folder is touched)
         x, keep = sc.start_state(robot), sc.initial_keepouts()
         previous = runstate.prepare(self.out_dir, resume)
@@ -192,11 +199,13 @@ class AssemblyMission:
                 self.set_payload(0.0)
             leg.payload_kg = self.plant.payload
             trajectories = {}
+            goal = {"to_printer": task.pick_state, "grasp": task.pick_state, "to_place": task.place_state,
+                    "release": task.retreat_state}[leg.kind]
+            x, goal = self.charts.enter(x, goal)          # so3: the leg's chart (charts.py)
             if leg.kind in PLANNED_KINDS:
-                goal = task.pick_state if leg.kind == "to_printer" else task.place_state
                 joints = retract if leg.kind == "to_printer" else grasp
                 scene = self._leg_scene(leg, x, goal, local, held=self._held_obstacles(leg, x, goal, local))
-                planned = self.plan(robot, scene, sc.planner, seed=self.seed * 1000 + leg.index)
+                planned = self.plan(robot, scene, sc.planner, seed=self.seed * 1000 + leg.index, **self.charts.start(x))
                 trajectories.update(planned=planned.planned, smoothed=planned.smoothed, retimed=planned.retimed)
                 leg.planning = dict(planned.stats)
                 if planned.waypoints is not None:
@@ -205,11 +214,10 @@ class AssemblyMission:
             else:
                 joints = None
                 if leg.kind == "grasp":
-                    goal = task.pick_state.copy()
-                    begin = task.pick_state.copy()
+                    begin = goal.copy()
                     begin[robot.layout.joints] = retract
                 else:
-                    begin, goal = task.place_state, task.retreat_state
+                    begin = self.charts.in_leg(task.place_state)
                 reference = adapters.manipulation_reference(robot, begin, goal, sc.arm.move_time, sc.controller.dt)
                 trajectories["retimed"] = reference
             faults = self.faults.at(t0, leg.index)
@@ -244,10 +252,12 @@ class AssemblyMission:
             for name, store in (("compute_time", result.compute_times), ("cpu_time", result.cpu_times)):
                 if getattr(getattr(tracked, "log", None), name, None) is not None:
                     store[leg.name] = getattr(tracked.log, name)
+            for item in (*trajectories.values(), getattr(tracked, "log", None)):   # (the log writes flown.npz)
+                self.charts.stamp(item)
             leg.files = self._save_leg(leg, trajectories, tracked, result.waypoints.get(leg.name))
             result.trajectories[leg.name] = trajectories
             leg.status, leg.reason = ("failed", "; ".join(problems)) if problems else ("ok", "")
-            x = flown.x[-1].copy()
+            x = self.charts.leave(flown.x[-1].copy())
         except OmplLqrError as exc:
             leg.status, leg.reason = "failed", f"{type(exc).__name__}: {exc}"
         finally:
@@ -302,14 +312,14 @@ class AssemblyMission:
         """The leg as a planning scene (written to ``legs/<leg>/<file>`` to re-plan it alone; None:
         not written): the active keep-outs (on the leg's clock), the carried part's ``held`` ones, the
         ball grown by ``planning_margin``."""
-        sc, lay = self.scenario, self.robot.layout
+        sc = self.scenario
         doc = {
             "name": f"{sc.name}_{leg.name}",
             "description": f"leg {leg.index} of mission {sc.name}: {leg.kind} for part {leg.part}",
             "robot": sc.robot,
             "bounds": sc.bounds.model_dump(mode="json"),
-            "start": _pose(x, lay),
-            "goal": _pose(goal, lay),
+            "start": self.charts.scene_pose(x),
+            "goal": self.charts.scene_pose(goal),
             "obstacles": {
                 "ellipsoids": [_ellipsoid_doc(name, c, P, m) for name, c, P, m in
                                zip(keep.physical.names, keep.physical.centers, keep.physical.P, keep.physical.motions)]
@@ -322,6 +332,7 @@ class AssemblyMission:
             "k_sigma": sc.k_sigma,
             "planner": sc.planner.model_dump(mode="json"),
             "controller": sc.controller.model_dump(mode="json"),
+            **({"attitude_form": "so3"} if self.charts.active else {}),
         }
         if file is not None:
             write_text(self.out_dir / "legs" / leg.name / file, yaml.safe_dump(doc, sort_keys=False))
@@ -359,12 +370,6 @@ class AssemblyMission:
 def _ellipsoid_doc(name: str, center, P, motion) -> dict:
     doc = {"name": name, "center": center.tolist(), "P": P.tolist()}
     return {**doc, "motion": motion_doc(motion)} if motion is not None else doc
-
-
-def _pose(x: np.ndarray, lay) -> dict:
-    return {"position": x[lay.position].tolist(), "attitude": x[lay.attitude].tolist(),
-            "velocity": x[lay.linear_velocity].tolist(), "attitude_rate": x[lay.attitude_rate].tolist(),
-            "joints": x[lay.joints].tolist()}
 
 
 @contextlib.contextmanager

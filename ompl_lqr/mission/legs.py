@@ -37,19 +37,20 @@ class TrackedLeg:
 
 
 # ---------------------------------------------------------------------------- planning
-def plan_leg(robot, scene, settings, *, seed: int, start_time: float = 0.0) -> PlannedLeg:
+def plan_leg(robot, scene, settings, *, seed: int, start_time: float = 0.0, start=None) -> PlannedLeg:
     """Plan, smooth and re-time the base motion of one leg in ``scene`` (a :class:`~ompl_lqr.scene.Scene`
     whose start/goal are the leg's; the arm is held at the start's joints). ``settings``: the
     scenario's PlannerSettings; ``seed``: the smoother's random stream (the post-processing is
     reproducible); ``start_time``: the leg clock when the robot is at the scene's start (a replan in
-    flight: the re-timed trajectory starts then). Every trajectory has the robot's full state
+    flight: the re-timed trajectory starts then); ``start``: a full robot state to start from instead
+    of the scene's (an so3 mission's: in the chart ``from_scene`` centres). Every trajectory has the robot's full state
     (:func:`~ompl_lqr.trajectory.untimed_path`)."""
     from ..planning.postprocess import postprocess
     from ..planning.problem import PlanningProblem
 
     lay = robot.layout
     options = dict(settings.options)
-    problem = PlanningProblem.from_scene(scene, robot, planned="base", start_time=start_time,
+    problem = PlanningProblem.from_scene(scene, robot, planned="base", start_time=start_time, start=start,
                                        **options.pop("problem", {}))
     params = options.pop("params", {})
     budget, iterations, spent, counted, stops = settings.time_per_leg, settings.iterations_per_leg, 0.0, 0, []

@@ -52,6 +52,7 @@ def restore(mission, result, previous: dict):
         t0 = result.timeline.end_time     # the scenario events up to the leg's end, as the run applied them
         mission.events.start_leg(leg.index, t0)
         keep = mission.events.up_to(keep, t0 + trajectories["flown"].duration - 1e-6)
+        mission.charts.use(trajectories["flown"])     # so3: the chart the leg flew in (charts.py)
         keep, _ = mission.book_leg(leg, task, trajectories["flown"], keep, result)
         result.legs.append(leg)
         result.trajectories[leg.name] = trajectories
@@ -63,7 +64,7 @@ def restore(mission, result, previous: dict):
                 for name, store in (("compute_time", result.compute_times), ("cpu_time", result.cpu_times)):
                     if name in d.files:
                         store[leg.name] = d[name]
-        x = trajectories["flown"].x[-1].copy()
+        x = mission.charts.leave(trajectories["flown"].x[-1].copy())
     names = {doc["name"] for doc in kept}
     legs_dir = out / "legs"
     if legs_dir.is_dir():

@@ -5,6 +5,7 @@ Schema (pydantic v2, unknown keys rejected; every problem raises :class:`~ompl_l
 naming the dotted field, e.g. ``structure.parts[3]``, and the offending value)::
 
     name: pyramid_assembly
+    attitude_form: euler                # euler (default, the paper's ZYX state) or so3 (any attitude)
     robot: astrobee_arm                 # shipped robot name
     bounds: {position: {low: [...], high: [...]}, velocity: 0.2, attitude_rate: 0.1745}
     start: {position: [x, y, z], attitude: [roll, pitch, yaw]}
@@ -14,7 +15,8 @@ naming the dotted field, e.g. ``structure.parts[3]``, and the offending value)::
     safety_factor: 1.2                  # the paper's P_obs safety factor: semi-axes times this, then + ball
     k_sigma: 3.0                        # covariance confidence scale (these fields: scene/schema.py's FileHeader)
     planning_margin: 0.05               # legs planned with the ball + this; the carried part kept this clear
-    structure: {layout: pyramid, base_center: [...], spacing: 0.3, levels: 3}   # or parts: [[x,y,z], ...]
+    structure: {layout: pyramid, base_center: [...], spacing: 0.3, levels: 3}   # or layout: explicit,
+                                        # parts: [[x,y,z], {center: [x,y,z], approach: up}, ...]
     arm: {grasp: [0.785398, 0.0], retract: [0.0, 0.0], move_time: 3.0}
     approach: {retreat: 0.2, yaw_candidates: 24}
     planner: {name: lqr_rrtstar, iterations_per_leg: 500, time_per_leg: 30.0, options: {}}
@@ -24,17 +26,13 @@ naming the dotted field, e.g. ``structure.parts[3]``, and the offending value)::
              mismatch: {mass: 0.2, inertia: -0.2, payload_known: false}, noise: {position: 0.005},
              impulse: {impulse: [0.2, 0, 0], every: 30}}   # optional: docs/errors.md
 
-How the robot meets a part (:meth:`Scenario.tasks`): the end-effector with the arm at ``arm.grasp``
-sits at a fixed offset ``o`` from the base centre (body frame). A part is grasped or placed with the
-base at ``target - Rz(yaw) o``, roll = pitch = 0 (far from the Euler singularity); the yaw is the one
-of ``approach.yaw_candidates`` evenly spaced angles that leaves the base farthest from every keep-out
-active then (placed parts, printer), so the robot reaches in from outside the structure. After a
-release the base backs off ``approach.retreat`` metres along the arm's direction before the part
-becomes a keep-out (at release the base is, unavoidably, inside the part's inflated keep-out).
+How the robot meets a part (:meth:`Scenario.tasks`): :mod:`.approach` (level by default; a part
+entry ``{center: [...], approach: up}`` puts the arm straight up, which needs ``attitude_form: so3``).
+``attitude_form: so3`` (default ``euler``, the paper's) flies the mission in the robot's so3 form, any
+attitude allowed (:mod:`.charts`: each leg re-centres the chart).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -47,13 +45,13 @@ from ..scene import Bounds, EllipsoidSet, KeepOuts, MeshKeepOuts, MeshObstacle, 
 from ..scene import pyramid_layout
 from ..scene.schema import Factor, FileHeader, Finite, NonNegative, Positive, PositiveVec3, Spec, Vec3
 from ..yamlfile import read_mapping, validation_error
+from .charts import check_attitude_form
+from .approach import PartEntry, PartTask, check_approaches, part_tasks
 from .preflight import check_scenario
 from .fault_specs import FaultsSpec
 from .events import EventSpec, ReplanningSettings
 
 DEFAULT_SCENARIO = "pyramid_assembly"
-COMFORT = 0.1          # base clearances above this [m] rank equal when choosing an approach yaw
-YAW_WEIGHT = 0.1       # [m / rad]: a turn away from approach.yaw costs this much clearance
 LAYER_TOLERANCE = 0.02  # parts whose centres differ by less than this in z share a layer [m]
 
 
@@ -86,7 +84,7 @@ class StructureSpec(Spec):
     base_center: Vec3 = (0.0, 0.0, 0.0)
     spacing: Positive = 0.3
     levels: Annotated[int, Field(ge=1, le=6)] = 3
-    parts: list[Vec3] | None = None
+    parts: list[PartEntry] | None = None    # [x, y, z] or {center: [x, y, z], approach: level | up | down}
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -98,8 +96,14 @@ class StructureSpec(Spec):
 
     def targets(self) -> np.ndarray:
         if self.layout == "explicit":
-            return np.asarray(self.parts, dtype=float).reshape(-1, 3)
+            return np.asarray([p.center for p in self.parts], dtype=float).reshape(-1, 3)
         return pyramid_layout(self.base_center, self.spacing, self.levels)
+
+    def entries(self) -> list[PartEntry]:
+        """Every part as a :class:`~.approach.PartEntry` (the pyramid's: level)."""
+        if self.layout == "explicit":
+            return list(self.parts)
+        return [PartEntry(center=tuple(c)) for c in self.targets().tolist()]
 
 
 class ArmSpec(Spec):
@@ -179,6 +183,7 @@ class Scenario(FileHeader):
     """A validated assembly scenario (the :class:`~ompl_lqr.scene.schema.FileHeader` fields, then the
     ones below); build with :meth:`from_yaml`, :meth:`load` or :meth:`from_dict`."""
 
+    attitude_form: Literal["euler", "so3"] = "euler"   # so3: any attitude (charts.py), pitched approaches
     safety_factor: Factor = 1.2           # the header's field; a scenario's parts default to the paper's 1.2
     bounds: Bounds
     start: Pose
@@ -204,7 +209,10 @@ class Scenario(FileHeader):
             scenario = cls.model_validate(doc)
         except ValidationError as exc:
             raise validation_error(exc, source) from None
-        scenario.bounds.check_pitch_regular()       # the mission plans and flies the Euler form
+        if scenario.attitude_form == "euler":
+            scenario.bounds.check_pitch_regular()   # the Euler form is singular at pitch = +-pi/2
+        check_approaches(scenario)
+        check_attitude_form(scenario)
         check_scenario(scenario, source)
         return scenario
 
@@ -240,7 +248,8 @@ class Scenario(FileHeader):
             n = len(self.targets())
             if int(parts) != parts or not 1 <= parts <= n:
                 raise InputError("--parts", parts, f"must be an integer in 1..{n} (the structure has {n} parts)")
-            doc["structure"] = {"layout": "explicit", "parts": self.targets()[: int(parts)].tolist()}
+            entries = [self.structure.entries()[i] for i in self._order()[: int(parts)]]
+            doc["structure"] = {"layout": "explicit", "parts": [e.model_dump(mode="json") for e in entries]}
         if planner is not None:
             doc["planner"]["name"] = planner
         if controller is not None:
@@ -261,13 +270,20 @@ class Scenario(FileHeader):
     def targets(self) -> np.ndarray:
         """(n, 3) part centres in assembly order: layer by layer from the bottom; within a layer as
         given or (``approach.order: far_first``) farthest along the approach direction first."""
+        return self.structure.targets()[self._order()]
+
+    def approach_pitches(self) -> np.ndarray:
+        """(n,) each part's approach pitch (:mod:`.approach`), in the order of :meth:`targets`."""
+        entries = self.structure.entries()
+        return np.array([entries[i].pitch for i in self._order()], dtype=float)
+
+    def _order(self) -> list[int]:
         targets = self.structure.targets()
         if self.approach.order == "as_given":
-            return targets
+            return list(range(len(targets)))
         arm = np.array([-np.cos(self.approach.yaw), -np.sin(self.approach.yaw), 0.0])
         layers = _layer_index(targets[:, 2])
-        order = sorted(range(len(targets)), key=lambda i: (layers[i], -round(float(targets[i] @ arm), 6), i))
-        return targets[order]
+        return sorted(range(len(targets)), key=lambda i: (layers[i], -round(float(targets[i] @ arm), 6), i))
 
     def layers(self) -> np.ndarray:
         """(n,) layer index of each part of :meth:`targets` (0 = bottom), by height."""
@@ -277,104 +293,28 @@ class Scenario(FileHeader):
         """The keep-outs before any part is placed: the printer cube (``margin``: grow the ball by it)."""
         return KeepOuts.build(EllipsoidSet.empty(), MeshKeepOuts([self.printer.obstacle()]), self.inflation(margin))
 
-    def tasks(self, robot) -> list["PartTask"]:
-        """Where the base stands to grasp, place and retreat for each part (see the module doc).
-
-        Raises SceneError naming the part when no yaw leaves the base clear of the keep-outs, when
-        parts overlap, or when a pose leaves the bounds.
-        """
-        grasp, retract = self._joints(robot)
-        offset = robot.end_effector_position(robot.hover_state(joints=grasp))
-        targets, layers = self.targets(), self.layers()
-        _check_parts_apart(targets, self.part.semi_axes)
-        keep = self.initial_keepouts(margin=self.planning_margin)   # every pose must be valid for the planners
-        pickup = np.asarray(self.printer.pickup, dtype=float)
-        if not keep.meshes.is_free(pickup, max(self.part.semi_axes)):
-            raise SceneError("printer.pickup", self.printer.pickup, "the waiting part would overlap the printer cube")
-        yaws = np.sort(np.angle(np.exp(1j * (self.approach.yaw + np.linspace(
-            0.0, 2 * np.pi, self.approach.yaw_candidates, endpoint=False)))))
-        tasks = []
-        for i, target in enumerate(targets):
-            field = f"structure.parts[{i}]"
-            pick_base, pick_yaw = self._reach(pickup, offset, yaws, keep, "printer.pickup")
-            place_base, place_yaw = self._reach(target, offset, yaws, keep, field)
-            away = place_base - target
-            away[2] = 0.0
-            away /= max(np.linalg.norm(away), 1e-12)
-            away[2] = self.approach.retreat_rise
-            retreat_base = place_base + self.approach.retreat * away / np.linalg.norm(away)
-            after = keep.with_part(target, self.part.matrix(), name=f"part_{i}")
-            line = place_base + np.linspace(0.0, 1.0, 21)[:, None] * (retreat_base - place_base)
-            free = np.atleast_1d(keep.is_free(line))
-            if not free.all() or not after.is_free(retreat_base):
-                where = line[np.argmin(free)] if not free.all() else retreat_base
-                hit = (keep.blocking(where) if not free.all() else after.blocking(where)) or ["?"]
-                raise SceneError("approach.retreat", self.approach.retreat,
-                                 f"backing off from part {i} to {np.round(retreat_base, 3).tolist()} does not "
-                                 f"clear every keep-out ({hit[0]!r} at {np.round(where, 3).tolist()})")
-            self._check_in_bounds(retreat_base, field)
-            tasks.append(PartTask(
-                index=i, layer=int(layers[i]), target=target.copy(), pickup=pickup.copy(),
-                pick_state=robot.hover_state(pick_base, (0.0, 0.0, pick_yaw), grasp),
-                place_state=robot.hover_state(place_base, (0.0, 0.0, place_yaw), grasp),
-                retreat_state=robot.hover_state(retreat_base, (0.0, 0.0, place_yaw), retract)))
-            keep = after
-        return tasks
+    def tasks(self, robot) -> list[PartTask]:
+        """Where the base stands to grasp, place and retreat for each part (:func:`.approach.part_tasks`;
+        SceneError naming the part when no pose works)."""
+        return part_tasks(self, robot)
 
     def start_state(self, robot) -> np.ndarray:
-        x = self.start.state(robot.layout)
+        """The robot's state at the start (so3 robot: in its current chart)."""
+        x = robot.state_from_euler(self.start.state(robot.layout), "start")
         if self.start.joints is None:
-            x[robot.layout.joints] = self._joints(robot)[1]
+            x[robot.layout.joints] = self.arm_joints(robot)[1]
         hit = self.initial_keepouts().blocking(x[robot.layout.position])
         if hit:
             raise SceneError("start.position", self.start.position, f"inside keep-out {hit[0]!r}")
         return x
 
-    def _joints(self, robot) -> tuple[np.ndarray, np.ndarray]:
+    def arm_joints(self, robot) -> tuple[np.ndarray, np.ndarray]:
+        """(grasp, retract) joint targets, checked against the robot's arm."""
         n = robot.layout.n_joints
         for name in ("grasp", "retract"):
             if len(getattr(self.arm, name)) != n:
                 raise SceneError(f"arm.{name}", getattr(self.arm, name), f"robot {robot.name} has {n} arm joints")
         return np.asarray(self.arm.grasp, dtype=float), np.asarray(self.arm.retract, dtype=float)
-
-    def _reach(self, point, offset, yaws, keep: KeepOuts, field: str) -> tuple[np.ndarray, float]:
-        """The base position and yaw, among ``yaws``, that put the end-effector on ``point``: clear of
-        every keep-out (clearances above ``COMFORT`` count the same) and turned as little as possible
-        from ``approach.yaw`` (``YAW_WEIGHT``), so the robot flies without turning when it can."""
-        c, s = np.cos(yaws), np.sin(yaws)
-        rotated = np.stack([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1],
-                            np.full_like(c, offset[2])], axis=1)
-        bases = np.asarray(point, dtype=float)[None] - rotated
-        clearance = np.atleast_1d(keep.clearance(bases)) if len(keep.names) else np.full(len(yaws), np.inf)
-        inside = np.array([self.bounds.position.contains(b) for b in bases])
-        turn = np.abs(np.angle(np.exp(1j * (yaws - self.approach.yaw))))
-        score = np.where(inside & (clearance > 0), np.minimum(clearance, COMFORT) - YAW_WEIGHT * turn, -np.inf)
-        k = int(np.argmax(score))
-        if not np.isfinite(score[k]):
-            where = "inside bounds.position" if not inside.any() else "clear of the keep-outs"
-            k = int(np.argmax(np.where(inside, clearance, -np.inf))) if inside.any() else k
-            raise SceneError(field, np.round(point, 4).tolist(),
-                             f"no approach yaw puts the base {where} (best clearance {clearance[k]:.3f} m, "
-                             f"blocked by {keep.blocking(bases[k]) or 'bounds'})")
-        return bases[k], float(yaws[k])
-
-    def _check_in_bounds(self, point, field: str) -> None:
-        if not self.bounds.position.contains(point):
-            raise SceneError(field, np.round(point, 4).tolist(), "a base pose for this part leaves bounds.position")
-
-
-@dataclass(frozen=True)
-class PartTask:
-    """One part's job: fetch it at ``pickup`` (base at ``pick_state``), place it at ``target`` (base at
-    ``place_state``), back off to ``retreat_state``. States are full robot states at rest."""
-
-    index: int
-    layer: int
-    target: np.ndarray
-    pickup: np.ndarray
-    pick_state: np.ndarray
-    place_state: np.ndarray
-    retreat_state: np.ndarray
 
 
 def _delay_word(delay):
@@ -394,14 +334,3 @@ def _layer_index(z: np.ndarray) -> np.ndarray:
         if not levels or value - levels[-1] > LAYER_TOLERANCE:
             levels.append(float(value))
     return np.array([int(np.argmin(np.abs(np.asarray(levels) - v))) for v in z], dtype=int)
-
-
-def _check_parts_apart(targets: np.ndarray, semi_axes) -> None:
-    """Physical parts must not overlap (conservatively: bounding spheres of the largest semi-axis)."""
-    r = max(semi_axes)
-    for i in range(len(targets)):
-        for j in range(i):
-            d = float(np.linalg.norm(targets[i] - targets[j]))
-            if d < 2 * r - 1e-9:
-                raise SceneError(f"structure.parts[{i}]", np.round(targets[i], 4).tolist(),
-                                 f"overlaps part {j} (centres {d:.3f} m apart, parts need {2 * r:.3f} m)")
