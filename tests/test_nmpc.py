@@ -413,3 +413,57 @@ def test_controller_pool_shares_a_payload_parameter_controller(monkeypatch, astr
     finally:
         astrobee.set_payload(0.0)
     assert built == [("shared", 0.0), ("baked", 0.0), ("baked", 1.0)]
+
+
+def test_a_chart_built_into_the_model_refuses_a_re_centred_robot():
+    """An so3 robot re-centred after the controller was built (a mission's next leg): an NMPC whose
+    model has the chart built in (IPOPT) raises ModelError at reset instead of flying a stale chart."""
+    from ompl_lqr.errors import ModelError
+    from ompl_lqr.model import RobotModel, so3
+
+    robot = RobotModel.load("astrobee_arm", attitude="so3")
+    start, goal = robot.hover_state([0, 0, 0]), robot.hover_state([0.3, 0, 0])
+    ref = rest_to_rest_reference(robot, start, goal, 3.0, dt=0.1)
+    ctrl = make_controller("nmpc-ipopt", robot, compiled=False, horizon=3)
+    assert not ctrl.chart_is_parameter
+    ctrl.reset(ref, start)                                     # the chart it was built in
+    robot.set_chart_centre(so3.exp3(np.array([0.0, 0.4, 0.0])))
+    with pytest.raises(ModelError, match="chart centre moved"):
+        ctrl.reset(ref, start)
+
+
+def test_controller_pool_shares_a_chart_parameter_controller(monkeypatch):
+    """ControllerPool keys an so3 robot's controllers by chart centre unless the chart is a
+    parameter of the controller's model (the PANOC nmpc: one controller for every leg's chart)."""
+    import ompl_lqr.control as control
+    from ompl_lqr.mission.legs import ControllerPool
+    from ompl_lqr.mission.scenario import Scenario
+    from ompl_lqr.model import RobotModel, so3
+
+    built = []
+
+    class Fake:
+        def __init__(self, shared):
+            self.payload_is_parameter = self.chart_is_parameter = shared
+
+        def set_keepouts(self, keepouts):
+            pass
+
+    def fake_make(name, robot, dt, **options):
+        built.append((name, round(float(robot.chart_centre[0, 0]), 6)))
+        return Fake(name == "shared")
+
+    monkeypatch.setattr(control, "make_controller", fake_make)
+    robot = RobotModel.load("astrobee_arm", attitude="so3")
+    sc = Scenario.load("reach_up_assembly")
+    keep, pool = sc.initial_keepouts(), ControllerPool(max_keepouts=3)
+    for name in ("shared", "baked"):
+        settings = sc.controller.model_copy(update={"name": name})
+        robot.set_chart_centre(np.eye(3))
+        first, _ = pool.get(robot, keep, settings)
+        robot.set_chart_centre(so3.exp3(np.array([0.0, np.pi / 2, 0.0])))
+        second, reused = pool.get(robot, keep, settings)
+        assert (second is first) == reused == (name == "shared")
+        robot.set_chart_centre(np.eye(3))
+        assert pool.get(robot, keep, settings) == (first, True)
+    assert built == [("shared", 1.0), ("baked", 1.0), ("baked", 0.0)]

@@ -96,3 +96,54 @@ def test_prediction_model_payload_and_jacobians(rng):
     assert not plain.payload_is_parameter and not plain.compiled
     with pytest.raises(InputError, match="payload"):
         plain.set_payload(1.0)
+
+
+def _so3_robot(turn=(0.3, 1.0, -0.5)):
+    from ompl_lqr.model import RobotModel, so3
+
+    robot = RobotModel.load("astrobee_arm", attitude="so3")
+    robot.set_chart_centre(so3.exp3(np.array(turn)))
+    return robot
+
+
+def test_so3_chart_centre_is_a_parameter_of_the_step(rng):
+    """An so3 robot's (x, u, theta) step takes the chart centre in theta = [payload, vec(C)]: at a
+    chart it equals the step with that chart built in (1e-12), and the PANOC prediction model
+    follows a re-centred robot (PredictionModel.follow_chart) to the freshly built step."""
+    from ompl_lqr.control.step_function import model_parameters, step_function
+    from ompl_lqr.model import so3
+
+    robot = _so3_robot()
+    F = payload_step(robot, 0.1)
+    assert F.size1_in(2) == 10
+    model = PredictionModel.build(robot, 0.1, Panoc(SolverSettings(tol=1e-3)), "ss", compiled=False)
+    assert model.chart_is_parameter and np.allclose(model.theta[1:], robot.chart_centre.ravel(order="F"))
+    for turn in ((0.3, 1.0, -0.5), (0.0, np.pi / 2, 0.0), (-2.0, 0.4, 1.1)):
+        robot.set_chart_centre(so3.exp3(np.array(turn)))
+        robot.set_payload(0.7)
+        baked, _ = step_function(robot, 0.1, compiled=False)
+        model.set_payload(0.7)
+        model.follow_chart(robot)
+        for _ in range(3):
+            x, u = 0.5 * rng.normal(size=robot.nx), rng.normal(size=robot.nu)
+            ref = np.asarray(baked(x, u)).ravel()
+            np.testing.assert_allclose(np.asarray(F(x, u, model_parameters(robot))).ravel(), ref, atol=1e-12)
+            np.testing.assert_allclose(np.asarray(model.F(x, u)).ravel(), ref, atol=1e-12)
+    robot.set_payload(0.0)
+
+
+def test_a_built_in_chart_refuses_a_moved_robot():
+    """A back-end that bakes the model (IPOPT) has the chart built in: once the robot's chart centre
+    moves, follow_chart raises ModelError instead of predicting in a stale chart."""
+    from ompl_lqr.errors import ModelError
+    from ompl_lqr.model import so3
+
+    robot = _so3_robot()
+    model = PredictionModel.build(robot, 0.1, Ipopt(SolverSettings(tol=1e-3)), "ss", compiled=False)
+    assert not model.chart_is_parameter and model.theta.shape == (1,)
+    model.follow_chart(robot)                      # the chart it was built in: fine
+    robot.set_chart_centre(so3.exp3(np.array([0.0, 0.2, 0.0])))
+    with pytest.raises(ModelError, match="chart centre moved"):
+        model.follow_chart(robot)
+    with pytest.raises(InputError, match="chart_centre"):
+        model.set_chart_centre(np.eye(3))

@@ -114,6 +114,7 @@ class NonlinearMPC(Controller):
         self.model = PredictionModel.build(system, self.dt, self.backend, self.formulation, step=step,
                                            dynamics=dynamics, compiled=compiled, cache_dir=cache_dir)
         self.compiled, self.payload_is_parameter = self.model.compiled, self.model.payload_is_parameter
+        self.chart_is_parameter = self.model.chart_is_parameter
         F = self.model.F
         if (F.size1_in(0), F.size1_in(1)) != (self.problem.nx, self.problem.nu):
             raise ModelError(f"step Function is ({F.size1_in(0)}, {F.size1_in(1)}), the system "
@@ -145,6 +146,7 @@ class NonlinearMPC(Controller):
         check_timed(reference)
         if self.payload_is_parameter and hasattr(self.system, "payload"):
             self.set_payload(self.system.payload)
+        self.model.follow_chart(self.system, f"{self.name} ({self.solver})")   # so3: a mission leg's chart
         if hasattr(self.system, "layout"):
             reference = full_state_reference(reference, self.system, self.joint_setpoint)
         self.grid = sample_on_grid(reference, self.dt, tail=self.N)
@@ -252,8 +254,8 @@ class NonlinearMPC(Controller):
         return self.nlp.spec.parameter(x, Xr, Ur, centers, self._shapes(), self._theta(self.nlp)), Xr, Ur
 
     def _theta(self, nlp) -> np.ndarray | None:
-        """The step's model parameters: the payload when it is one."""
-        return np.array([self.model.payload]) if nlp.spec.n_theta else None
+        """The step's model parameters: the payload (and so3 chart centre) when they are."""
+        return self.model.theta if nlp.spec.n_theta else None
 
     def initial_guess(self, x: np.ndarray, Xr: np.ndarray, Ur: np.ndarray) -> np.ndarray:
         """Shifted previous solution, else the reference (inputs clipped to U)."""

@@ -2,8 +2,9 @@
 
 * :func:`rk4_function`: one RK4 step of a continuous CasADi Function (the arithmetic of
   :func:`ompl_lqr.model.discretize.rk4_step`, here on CasADi symbols).
-* :func:`payload_step` / :func:`fix_theta`: the robot's step with the end-effector payload an input
-  (one compiled PANOC problem for every payload), and that step at one payload.
+* :func:`payload_step` / :func:`fix_theta`: the robot's step with its model parameters an input
+  (the end-effector payload; an so3 robot's chart centre too: one compiled PANOC problem for every
+  payload and chart), and that step at one value of them.
 * :func:`derivative_functions`: the step with the derivative Functions ``casadi.external`` looks up,
   so a compiled step carries its own derivatives.
 * :func:`step_function`: the step for a system (explicit step, RK4 of explicit dynamics, or the
@@ -16,7 +17,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, ModelError
 from ..model.discretize import rk4_step
 
 
@@ -31,11 +32,20 @@ def rk4_function(dynamics: ca.Function, h: float) -> ca.Function:
 
 
 def payload_step(system, dt: float) -> ca.Function:
-    """The robot's RK4 step (x, u, payload) -> x_next (SX) with the end-effector payload [kg] an
-    input (:attr:`~ompl_lqr.model.symbolic.SymbolicModel.f_payload`): one compiled problem for every payload."""
+    """The robot's RK4 step (x, u, theta) -> x_next (SX) with its model parameters an input
+    (:attr:`~ompl_lqr.model.symbolic.SymbolicModel.f_theta`: theta = [payload [kg]], and for an so3
+    robot [payload, vec(chart centre)]): one compiled problem for every payload and chart."""
     from ..model.symbolic import SymbolicModel
 
-    return rk4_function(SymbolicModel.from_robot(system).f_payload, dt).expand()
+    return rk4_function(SymbolicModel.from_robot(system).f_theta, dt).expand()
+
+
+def model_parameters(system, payload: float | None = None) -> np.ndarray:
+    """theta of :func:`payload_step` for ``system`` now (its payload, or ``payload``; its chart centre)."""
+    payload = float(getattr(system, "payload", 0.0)) if payload is None else float(payload)
+    if getattr(system, "attitude_form", "euler") != "so3":
+        return np.array([payload])
+    return np.concatenate([[payload], np.asarray(system.chart_centre, dtype=float).ravel(order="F")])
 
 
 def fix_theta(step: ca.Function, theta) -> ca.Function:
@@ -120,19 +130,30 @@ def step_function(system, dt: float, *, step=None, dynamics=None, compiled="auto
 
 
 class PredictionModel:
-    """``F`` (x, u) -> x_next at the current ``payload`` and its Jacobians (predictions, the LQR
-    fallback); ``nlp_step``: the Function the NLP is built on (``F``, or the (x, u, payload) step
-    when :attr:`payload_is_parameter`); ``compiled``: whether the solver runs compiled code."""
+    """``F`` (x, u) -> x_next at the current ``payload`` (and so3 ``chart_centre``) and its Jacobians
+    (predictions, the LQR fallback); ``nlp_step``: the Function the NLP is built on (``F``, or the
+    (x, u, theta) step when :attr:`payload_is_parameter`, theta = :attr:`theta`); ``compiled``:
+    whether the solver runs compiled code. ``chart_centre``: an so3 robot's chart the step is in
+    (None: no chart), a parameter of ``step_theta`` when :attr:`chart_is_parameter`."""
 
-    def __init__(self, F: ca.Function, compiled: bool, step_theta: ca.Function | None = None, payload: float = 0.0):
+    def __init__(self, F: ca.Function, compiled: bool, step_theta: ca.Function | None = None, payload: float = 0.0,
+                 chart_centre=None, chart_is_parameter: bool = False):
         self.compiled = bool(compiled)
         self.step_theta = step_theta
         self.payload = float(payload)
+        self.chart_centre = None if chart_centre is None else np.array(chart_centre, dtype=float)
+        self.chart_is_parameter = bool(chart_is_parameter) and chart_centre is not None
         self._set(F)
 
     @property
     def payload_is_parameter(self) -> bool:
         return self.step_theta is not None
+
+    @property
+    def theta(self) -> np.ndarray:
+        """The step's model parameters now: [payload] or [payload, vec(chart centre)]."""
+        chart = self.chart_centre.ravel(order="F") if self.chart_is_parameter else ()
+        return np.concatenate([[self.payload], chart])
 
     @property
     def nlp_step(self) -> ca.Function:
@@ -153,19 +174,22 @@ class PredictionModel:
             raise InputError("dynamics" if step is None else "step", given,
                              f"a (x, u, payload) Function needs a PANOC solver (nmpc), not {backend.name}")
         payload = float(getattr(system, "payload", 0.0))
+        robot_so3 = given is None and getattr(system, "attitude_form", "euler") == "so3"
+        chart = system.chart_centre if robot_so3 else None
         if not as_parameter:
             F, is_compiled = step_function(system, dt, step=step, dynamics=dynamics,
                                            compiled=False if backend.compiles_problem else compiled,
                                            cache_dir=cache_dir, order=backend.step_order(formulation))
             # alpaqa compiles the whole problem (cost, constraints, gradients) itself
-            return cls(F, is_compiled or backend.compiles_problem, payload=payload)
+            return cls(F, is_compiled or backend.compiles_problem, payload=payload, chart_centre=chart)
         if step is not None:
             theta_step = step
         elif dynamics is not None:
             theta_step = rk4_function(dynamics, dt).expand()
         else:
             theta_step = payload_step(system, dt)
-        return cls(fix_theta(theta_step, payload), backend.compiles_problem, theta_step, payload)
+        theta = model_parameters(system, payload) if robot_so3 else payload
+        return cls(fix_theta(theta_step, theta), backend.compiles_problem, theta_step, payload, chart, robot_so3)
 
     def _set(self, F: ca.Function) -> None:
         self.F = F
@@ -182,4 +206,29 @@ class PredictionModel:
             raise InputError("payload", mass, "must be a finite mass >= 0 kg")
         if mass != self.payload:
             self.payload = mass
-            self._set(fix_theta(self.step_theta, mass))
+            self._set(fix_theta(self.step_theta, self.theta))
+
+    def follow_chart(self, system, label: str = "the prediction model") -> None:
+        """Put the step in ``system``'s so3 chart (a robot re-centred per mission leg): a parameter
+        is set; a chart built in raises ModelError once the robot's has moved (states and references
+        would be read in another chart than the model's)."""
+        if self.chart_centre is None:
+            return
+        centre = np.asarray(system.chart_centre, dtype=float)
+        if self.chart_is_parameter:
+            self.set_chart_centre(centre)
+        elif not np.allclose(centre, self.chart_centre, rtol=0.0, atol=1e-12):
+            raise ModelError(f"{label}: the robot's so3 chart centre moved since this controller was built, and "
+                             "its model has the chart built in: build a new controller (the PANOC nmpc takes the "
+                             "chart as a parameter)")
+
+    def set_chart_centre(self, centre) -> None:
+        """The step in the so3 chart centred at ``centre`` (only when :attr:`chart_is_parameter`)."""
+        if not self.chart_is_parameter:
+            raise InputError("chart_centre", np.asarray(centre).tolist(), "the chart is built into this model's step")
+        centre = np.asarray(centre, dtype=float)
+        if centre.shape != (3, 3) or not np.all(np.isfinite(centre)):
+            raise InputError("chart_centre", centre.tolist(), "must be a finite 3x3 rotation matrix")
+        if not np.array_equal(centre, self.chart_centre):
+            self.chart_centre = centre.copy()
+            self._set(fix_theta(self.step_theta, self.theta))

@@ -171,8 +171,10 @@ class ControllerPool:
     """Controllers kept across legs. A controller with ``set_keepouts`` (the NMPC) is built once with
     ``max_keepouts`` slots and gets each leg's keep-outs swapped in: once for all payloads when the
     payload is a parameter of its model (``payload_is_parameter``, the PANOC ``nmpc``: it reads
-    ``robot.payload`` at ``reset``), else once per payload (its model has the mass built in). A
-    controller without ``set_keepouts`` is rebuilt for every leg (the fallback).
+    ``robot.payload`` at ``reset``), else once per payload (its model has the mass built in); the
+    same for an so3 robot's chart centre, re-centred every leg (``chart_is_parameter``: the PANOC
+    ``nmpc`` reads it at ``reset``; else one controller per chart). A controller without
+    ``set_keepouts`` is rebuilt for every leg (the fallback).
 
     ``max_keepouts``: slots to preallocate (the mission's final keep-out count), so swapping never
     rebuilds the solver."""
@@ -184,15 +186,17 @@ class ControllerPool:
     def get(self, robot, keepouts, settings) -> tuple[object, bool]:
         """(controller ready for ``keepouts``, whether it was reused)."""
         ellipsoids = keepouts.as_ellipsoids() if len(keepouts.names) else None
-        any_payload = (settings.name, None)
-        key = (settings.name, round(float(robot.payload), 9))
-        cached = self._built.get(any_payload, self._built.get(key))
-        if cached is not None:
-            cached.set_keepouts(ellipsoids)
-            return cached, True
+        payload = round(float(robot.payload), 9)
+        chart = tuple(np.round(robot.chart_centre, 12).ravel()) if robot.attitude_form == "so3" else None
+        for key in ((settings.name, p, c) for p in (None, payload) for c in (None, chart)):
+            cached = self._built.get(key)
+            if cached is not None:
+                cached.set_keepouts(ellipsoids)
+                return cached, True
         controller = self._make(robot, ellipsoids, settings)
         if hasattr(controller, "set_keepouts"):
-            self._built[any_payload if getattr(controller, "payload_is_parameter", False) else key] = controller
+            self._built[(settings.name, None if getattr(controller, "payload_is_parameter", False) else payload,
+                         None if getattr(controller, "chart_is_parameter", False) else chart)] = controller
         return controller, False
 
     def _make(self, robot, ellipsoids, settings):

@@ -218,10 +218,12 @@ def ldl_solve(m, b):
 
 # ---------------------------------------------------------------------- the model
 def _dynamics(tree: KinematicTree, layout: StateLayout, x, u, payload, chart_centre=None):
-    """x_dot(x, u, payload) as an SX expression (the body of :attr:`SymbolicModel.f_payload`)."""
+    """x_dot(x, u, payload) as an SX expression (the body of :attr:`SymbolicModel.f_payload`);
+    ``chart_centre``: a 3x3 array, or an SX symbol (the chart a parameter: :attr:`SymbolicModel.f_theta`)."""
     att, att_rate = x[layout.attitude], x[layout.attitude_rate]
     if layout.attitude_form == "so3":
-        rot, rate = ca.DM(chart_centre) @ so3.exp3(att), ca.DM.eye(3)
+        centre = chart_centre if isinstance(chart_centre, ca.SX) else ca.DM(chart_centre)
+        rot, rate = centre @ so3.exp3(att), ca.DM.eye(3)
     else:
         rot, rate = rotation(att), rate_matrix(att)
     v = ca.vertcat(rot.T @ x[layout.linear_velocity], rate @ att_rate, x[layout.joint_rates])
@@ -248,7 +250,8 @@ class SymbolicModel:
     Build with :meth:`from_robot`. Functions (``casadi.Function``, SX): ``f`` (x, u) -> x_dot,
     ``jacobians`` (x, u) -> (A, B), ``mass_matrix`` x -> M (pinocchio's velocity coordinates), all at
     the fixed :attr:`payload`; ``f_payload`` (x, u, payload) -> x_dot and ``mass_matrix_payload``
-    (x, payload) -> M with the payload as a parameter. :meth:`rk4` and :meth:`rk4_jacobians` give the
+    (x, payload) -> M with the payload as a parameter; ``f_theta`` (x, u, theta) -> x_dot with every
+    model parameter in theta (:meth:`model_parameters`: the payload, and the so3 chart centre). :meth:`rk4` and :meth:`rk4_jacobians` give the
     discrete step and its Jacobians, :meth:`compiled_rk4` both compiled to C.
     """
 
@@ -261,6 +264,12 @@ class SymbolicModel:
         x, u, m = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("payload")
         xdot, mass = _dynamics(tree, self.layout, x, u, m, self.chart_centre)
         self.f_payload = ca.Function("f_payload", [x, u, m], [xdot], ["x", "u", "payload"], ["xdot"])
+        self.f_theta = self.f_payload     # (x, u, theta) -> x_dot, theta = model_parameters(payload)
+        if attitude_form == "so3":        # the chart centre a parameter too: one compiled model for every chart
+            C = ca.SX.sym("C", 3, 3)
+            theta = ca.vertcat(m, ca.vec(C))
+            self.f_theta = ca.Function("f_theta", [x, u, theta], [_dynamics(tree, self.layout, x, u, m, C)[0]],
+                                       ["x", "u", "theta"], ["xdot"])
         self.mass_matrix_payload = ca.Function("mass_matrix_payload", [x, m], [mass], ["x", "payload"], ["M"])
         self._fix_payload(payload)
 
@@ -273,6 +282,15 @@ class SymbolicModel:
                                             payload=robot.payload, name=robot.name)
         return cls(tree, payload=robot.payload, name=robot.name, attitude_form=robot.attitude_form,
                    chart_centre=robot.chart_centre)
+
+    def model_parameters(self, payload: float | None = None, chart_centre=None) -> np.ndarray:
+        """The value of :attr:`f_theta`'s theta: [payload] (Euler), [payload, vec(C)] (so3, C column
+        by column); defaults: this model's payload and chart centre."""
+        payload = self.payload if payload is None else float(payload)
+        if self.layout.attitude_form != "so3":
+            return np.array([payload])
+        C = self.chart_centre if chart_centre is None else np.asarray(chart_centre, dtype=float)
+        return np.concatenate([[payload], C.ravel(order="F")])
 
     def with_payload(self, mass: float) -> "SymbolicModel":
         """The same robot holding ``mass`` kg at the end-effector (as ``RobotModel.set_payload``);
