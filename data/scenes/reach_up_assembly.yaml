@@ -54,7 +54,7 @@ planner:
   retries: 2
 
 controller:
-  name: ltv-mpc            # linearises the so3 robot in each leg's chart at run time
+  name: nmpc               # PANOC; the chart centre is a parameter of its compiled problem (one compile)
   dt: 0.1
   horizon: 10
   settle_time: 1.0
