@@ -77,3 +77,27 @@ def test_so3_scenarios_refuse_in_flight_replanning():
     with pytest.raises(SceneError) as err:
         Scenario.from_dict({**copy.deepcopy(doc), "events": pyramid["events"]})
     assert err.value.field == "events" and "Euler form only" in str(err.value)
+
+
+def test_the_timeline_copy_is_in_the_mission_chart_and_continuous():
+    """in_mission: the same rotations with the robot back at C = I, and a turn past pi stays on one
+    branch (no 2 pi jump for the replay to interpolate across)."""
+    robot = RobotModel.load("astrobee_arm", attitude="so3")
+    charts = LegCharts(robot)
+    start = _mission_state(robot, [0, 0, 0], [0.0, 0.0, 0.0])
+    turned = _mission_state(robot, [0, 0, 0], [0.0, 0.0, 0.6 * np.pi])
+    x0, _ = charts.enter(start, turned)
+    angles = np.linspace(0.0, 1.2 * np.pi, 25)                 # past pi about z, in the leg's chart
+    xs = np.repeat(x0[None], len(angles), axis=0)
+    for k, a in enumerate(angles):
+        xs[k, 3:6] = robot.attitude_coordinates(so3.exp3(np.array([0.0, 0.0, a])))
+    leg = Trajectory(np.arange(len(angles), dtype=float), xs, np.zeros((len(angles), robot.nu)), {"kind": "flown"})
+    rotations = [robot.rotation(x) for x in leg.x]
+    mission = charts.in_mission(leg)
+    charts.reset()
+    np.testing.assert_array_equal(robot.chart_centre, np.eye(3))
+    for x, R in zip(mission.x, rotations):
+        np.testing.assert_allclose(robot.rotation(x), R, atol=1e-12)
+    assert np.abs(np.diff(mission.x[:, 5])).max() < 0.2          # continuous through pi
+    np.testing.assert_allclose(mission.x[-1, 3:6], [0.0, 0.0, 1.2 * np.pi], atol=1e-9)
+    np.testing.assert_array_equal(mission.x[:, :3], leg.x[:, :3])

@@ -93,8 +93,16 @@ def test_a_resume_after_the_pitched_legs_flies_the_same_mission(tmp_path, flown)
     mission.track = interrupting
     with pytest.raises(KeyboardInterrupt):
         mission.run()
-    resumed = AssemblyMission(sc, out, progress=False).run(resume=True)
+    again = AssemblyMission(sc, out, progress=False)
+    resumed = again.run(resume=True, report=True)
     assert resumed.status == "complete" and resumed.resumed_legs == 4
+    # the timeline (report, Fig. 8, replay) is in the mission chart, the robot back in it: the
+    # end-effector drawn at each release is on its part, kept legs and flown ones alike
+    np.testing.assert_array_equal(again.robot.chart_centre, np.eye(3))
+    for leg in (resumed.legs[2], resumed.legs[6]):
+        x = resumed.timeline.state_at(leg.t0 + leg.duration)
+        ee = again.robot.end_effector_position(x)
+        assert np.linalg.norm(ee - sc.targets()[leg.part]) == pytest.approx(leg.placement_error_m, abs=1e-9)
     for leg in straight["legs"][4:]:
         a = Trajectory.load(out / leg["files"]["flown"])
         b = Trajectory.load(out_straight / leg["files"]["flown"])

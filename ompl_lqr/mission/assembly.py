@@ -165,6 +165,7 @@ class AssemblyMission:
     def _write_report(self, result: MissionResult) -> None:
         from .report import write_outputs
 
+        self.charts.reset()                # (the timeline's states are in the mission chart)
         try:
             result.report = write_outputs(result, self.robot, self.out_dir)["report"]
         except WRITE_ERRORS as exc:
@@ -275,7 +276,7 @@ class AssemblyMission:
         problems found."""
         sc, tol = self.scenario, self.scenario.checks.placement_tolerance
         leg.duration = flown.duration
-        leg.t0 = result.timeline.add_leg(flown, leg.index, leg.kind, task.index)
+        leg.t0 = result.timeline.add_leg(self.charts.in_mission(flown), leg.index, leg.kind, task.index)
         ee = self.robot.end_effector_position(flown.x[-1])
         events = result.timeline.parts[task.index]
         problems = []

@@ -63,6 +63,25 @@ class LegCharts:
         out[self.robot.layout.attitude] = so3.log3(self.robot.rotation(x))
         return out
 
+    def in_mission(self, trajectory):
+        """A flown trajectory of the current leg with its states in the mission chart (the rotation
+        vector kept continuous: each sample on the branch nearest the one before), for the
+        mission-wide timeline the report, Fig. 8 and the replay draw with the robot back in the
+        mission chart (:meth:`reset`); Euler: the trajectory itself."""
+        if not self.active:
+            return trajectory
+        att, xs = self.robot.layout.attitude, np.array(trajectory.x, dtype=float)
+        for k, x in enumerate(trajectory.x):
+            phi = so3.log3(self.robot.rotation(x))
+            xs[k, att] = phi if k == 0 else so3.nearest_rotation_vector(phi, xs[k - 1, att])
+        return type(trajectory)(trajectory.t.copy(), xs, trajectory.u.copy(),
+                                {**trajectory.meta, "chart_centre": np.eye(3).tolist()})
+
+    def reset(self) -> None:
+        """Back to the mission chart (C = I)."""
+        if self.active:
+            self._set(np.eye(3))
+
     def use(self, trajectory) -> None:
         """Re-enter the chart a flown trajectory was flown in (a resumed mission's kept legs)."""
         if self.active:
