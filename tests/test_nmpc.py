@@ -466,4 +466,6 @@ def test_controller_pool_shares_a_chart_parameter_controller(monkeypatch):
         assert (second is first) == reused == (name == "shared")
         robot.set_chart_centre(np.eye(3))
         assert pool.get(robot, keep, settings) == (first, True)
-    assert built == [("shared", 1.0), ("baked", 1.0), ("baked", 0.0)]
+    euler = RobotModel.load("astrobee_arm")               # an Euler robot never gets an so3 model
+    assert pool.get(euler, keep, sc.controller.model_copy(update={"name": "shared"}))[1] is False
+    assert built == [("shared", 1.0), ("baked", 1.0), ("baked", 0.0), ("shared", 1.0)]

@@ -29,6 +29,7 @@ def test_model_key_ignores_the_payload_and_sees_the_model():
     other = RobotModel.load("astrobee_arm")
     other.limits = ActuatorLimits(other.limits.lower * 0.5, other.limits.upper * 0.5)
     assert model_key(other) != key
+    assert model_key(RobotModel.load("astrobee_arm", attitude="so3")) != key     # another state: never shared
 
 
 class _Fake:
@@ -49,7 +50,7 @@ def test_prepare_builds_a_controller_once_for_every_run(monkeypatch):
     for run in worker.design.runs():
         worker.prepare(run)
     assert _Fake.built == 2    # payload 0 and the part's mass (a fake without payload_is_parameter)
-    robot = worker.robots["astrobee_arm"]
+    robot = worker.robots["astrobee_arm", "euler"]
     assert robot.payload == 0.0
     scenario = Scenario.load("pyramid_assembly")
     controller, reused = worker.controllers.view(3).get(robot, scenario.initial_keepouts(), scenario.controller)
@@ -91,4 +92,4 @@ def test_one_mission_run_in_a_fork_gives_a_full_row():
     assert row["parts_planned"] == 1 and row["legs_flown"] >= 1 and np.isfinite(row["min_clearance_m"])
     assert (row["status"] == "ok") == row["success"] and (row["message"] == "") == row["success"]
     assert row["worker"].endswith(f":{worker.where.split(':')[1]}") and row["wall_time_s"] > 0
-    assert worker.robots["astrobee_arm"].payload == 0.0
+    assert worker.robots["astrobee_arm", "euler"].payload == 0.0

@@ -188,14 +188,15 @@ class ControllerPool:
         ellipsoids = keepouts.as_ellipsoids() if len(keepouts.names) else None
         payload = round(float(robot.payload), 9)
         chart = tuple(np.round(robot.chart_centre, 12).ravel()) if robot.attitude_form == "so3" else None
-        for key in ((settings.name, p, c) for p in (None, payload) for c in (None, chart)):
+        form = robot.attitude_form            # (an Euler model never flies an so3 robot, nor back)
+        for key in ((settings.name, form, p, c) for p in (None, payload) for c in (None, chart)):
             cached = self._built.get(key)
             if cached is not None:
                 cached.set_keepouts(ellipsoids)
                 return cached, True
         controller = self._make(robot, ellipsoids, settings)
         if hasattr(controller, "set_keepouts"):
-            self._built[(settings.name, None if getattr(controller, "payload_is_parameter", False) else payload,
+            self._built[(settings.name, form, None if getattr(controller, "payload_is_parameter", False) else payload,
                          None if getattr(controller, "chart_is_parameter", False) else chart)] = controller
         return controller, False
 

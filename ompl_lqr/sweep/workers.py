@@ -105,16 +105,18 @@ class MissionWorker(Worker):
     def _scenario(self, run: Run):
         return check_document("mission", self.design.document(run))
 
-    def _robot(self, name: str):
+    def _robot(self, scenario):
+        """The scenario's robot in its attitude form (one per name and form, kept warm)."""
         from ..model import RobotModel
 
-        if name not in self.robots:
-            self.robots[name] = RobotModel.load(name)
-        return self.robots[name]
+        key = (scenario.robot, scenario.attitude_form)
+        if key not in self.robots:
+            self.robots[key] = RobotModel.load(scenario.robot, attitude=scenario.attitude_form)
+        return self.robots[key]
 
     def prepare(self, run: Run) -> None:
         scenario = self._scenario(run)
-        robot = self._robot(scenario.robot)
+        robot = self._robot(scenario)
         pool = self.controllers.pool(robot, slots=keepout_slots(scenario), settings=scenario.controller)
         try:   # payload 0 (empty) and the part's mass: one controller when the payload is a parameter
             for payload in sorted({0.0, float(scenario.part.mass)}):
@@ -130,7 +132,7 @@ class MissionWorker(Worker):
 
         seed_run(run.seed)
         scenario = self._scenario(run)
-        robot = self._robot(scenario.robot)
+        robot = self._robot(scenario)
         slots = keepout_slots(scenario)
         tracker = partial(legs.track_leg, controllers=self.controllers.view(slots))
         with self._quiet(), self._folder(run) as out:
@@ -192,7 +194,8 @@ class _SlotView:
 
 
 def model_key(robot) -> tuple:
-    """What a controller build reads from ``robot``, payload excluded (ControllerPool keys that)."""
+    """What a controller build reads from ``robot``, payload excluded (ControllerPool keys that, and
+    an so3 robot's chart centre)."""
     model = robot.pin_model
     bodies = []
     for j in range(1, model.njoints):
@@ -200,7 +203,7 @@ def model_key(robot) -> tuple:
         bodies.append((float(inertia.mass), tuple(np.asarray(inertia.lever, float).round(12)),
                        tuple(np.asarray(inertia.inertia, float).ravel().round(12))))
     limits = tuple(np.asarray(robot.limits.lower, float)) + tuple(np.asarray(robot.limits.upper, float))
-    return robot.name, tuple(bodies), limits
+    return robot.name, robot.attitude_form, tuple(bodies), limits
 
 
 # ---------------------------------------------------------------------------- planning problems
@@ -218,8 +221,8 @@ class PlanWorker(Worker):
         from ..model import RobotModel
 
         scene = self._scene(run)
-        if scene.robot not in self.robots:
-            self.robots[scene.robot] = RobotModel.load(scene.robot)
+        if (scene.robot, scene.attitude_form) not in self.robots:
+            self.robots[scene.robot, scene.attitude_form] = RobotModel.load(scene.robot, attitude=scene.attitude_form)
 
     def execute(self, run: Run) -> tuple[dict, str]:
         from ..errors import PlanningError
@@ -229,7 +232,8 @@ class PlanWorker(Worker):
         scene = self._scene(run)
         with self._quiet():
             try:
-                planned = plan_leg_seeded(self.robots[scene.robot], scene, plan_settings(scene), seed=run.seed)
+                planned = plan_leg_seeded(self.robots[scene.robot, scene.attitude_form], scene, plan_settings(scene),
+                                          seed=run.seed)
             except PlanningError as exc:
                 return {"success": False}, str(exc).splitlines()[0]
         return mx.plan_metrics(planned), ""
