@@ -101,3 +101,17 @@ def test_the_timeline_copy_is_in_the_mission_chart_and_continuous():
     assert np.abs(np.diff(mission.x[:, 5])).max() < 0.2          # continuous through pi
     np.testing.assert_allclose(mission.x[-1, 3:6], [0.0, 0.0, 1.2 * np.pi], atol=1e-9)
     np.testing.assert_array_equal(mission.x[:, :3], leg.x[:, :3])
+
+
+@pytest.mark.parametrize("yaw", [0.3, -1.570796, 2.9])
+def test_a_leg_scene_keeps_an_arm_up_goal_exactly(yaw):
+    """The leg's scene file stores the goal as roll/pitch/yaw: at pitch = pi/2 exactly (gimbal lock)
+    the stored angles still give the goal's rotation, so the planner's goal is the task's pose."""
+    from ompl_lqr.scene.scene import Pose
+
+    robot = RobotModel.load("astrobee_arm", attitude="so3")
+    charts = LegCharts(robot)
+    up = _mission_state(robot, [1.0, 0.2, 0.5], [0.0, np.pi / 2, yaw])
+    _, goal = charts.enter(_mission_state(robot, [0, 0, 0], [0.0, 0.0, yaw]), up)
+    pose = Pose(**charts.scene_pose(goal))
+    np.testing.assert_allclose(rotation(np.array(pose.attitude)), robot.rotation(goal), atol=1e-12)

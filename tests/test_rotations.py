@@ -36,3 +36,19 @@ def test_rotation_entries_are_the_rotation(rng):
                                rot.rotation(eul), rtol=0, atol=1e-15)
     # and a plain reference: the product of the three elementary rotations
     np.testing.assert_allclose(rot.rotation(eul), rot._rz(eul[2]) @ rot._ry(eul[1]) @ rot._rx(eul[0]), atol=1e-15)
+
+
+def test_euler_angles_at_gimbal_lock_keep_the_rotation():
+    """At pitch = +-pi/2 exactly (the arm straight up / down) roll and yaw are one equivalent pair
+    (roll 0): the angles give back the rotation to 1e-12, whatever the turn about the vertical.
+    (Before: atan2 of the vanishing entries, off by up to 0.03.)"""
+    from ompl_lqr.model.rotations import euler_from_rotation, rotation
+
+    for pitch in (np.pi / 2, -np.pi / 2):
+        for roll, yaw in ((0.0, 0.3), (0.7, -2.9), (-1.2, 1.1), (0.0, 0.0)):
+            R = rotation(np.array([roll, pitch, yaw]))
+            eul = euler_from_rotation(R)
+            assert eul[0] == 0.0 and eul[1] == pitch
+            np.testing.assert_allclose(rotation(eul), R, atol=1e-12)
+    R = rotation(np.array([0.4, 1.2, -0.8]))                    # away from the lock: the usual angles
+    np.testing.assert_allclose(euler_from_rotation(R), [0.4, 1.2, -0.8], atol=1e-12)

@@ -102,9 +102,16 @@ def rotation_derivatives(eul: np.ndarray) -> np.ndarray:
     return np.stack([rz @ ry @ _drx(eul[0]), rz @ _dry(eul[1]) @ rx, _drz(eul[2]) @ ry @ rx])
 
 
+GIMBAL_LOCK = 1e-9     # |cos(pitch)| below this: only roll -/+ yaw is defined (pitch = +-pi/2)
+
+
 def euler_from_rotation(rot: np.ndarray) -> np.ndarray:
-    """ZYX Euler angles of a rotation matrix (pitch in [-pi/2, pi/2])."""
+    """ZYX Euler angles of a rotation matrix (pitch in [-pi/2, pi/2]). At pitch = +-pi/2 (gimbal
+    lock: the roll and yaw entries of the matrix vanish) roll is 0 and the yaw carries the turn, so
+    the angles still give the rotation (to ~1e-9 at worst, at the threshold)."""
     pitch = -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0))
+    if np.hypot(rot[2, 1], rot[2, 2]) < GIMBAL_LOCK:
+        return np.array([0.0, np.copysign(np.pi / 2, -rot[2, 0]), np.arctan2(-rot[0, 1], rot[1, 1])])
     roll = np.arctan2(rot[2, 1], rot[2, 2])
     yaw = np.arctan2(rot[1, 0], rot[0, 0])
     return np.array([roll, pitch, yaw])
