@@ -112,6 +112,25 @@ def test_resume_refuses_another_scenario_or_seed(tmp_path, astrobee, scenario):
     assert fresh.status == "complete" and fresh.resumed_legs == 0
 
 
+def test_a_run_stored_before_a_new_scenario_field_still_resumes(tmp_path, astrobee, scenario, straight):
+    """A scenario.yaml written before a field existed (here ``attitude_form``, added with its
+    default since) is read through today's schema: the same mission, so it resumes; a changed
+    value is still another scenario."""
+    import yaml
+
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        AssemblyMission(scenario, out, robot=astrobee, planner=straight_plan, tracker=_interrupting(3),
+                        progress=False).run()
+    stored = yaml.safe_load((out / "scenario.yaml").read_text())
+    assert stored.pop("attitude_form") == "euler"
+    (out / "scenario.yaml").write_text(yaml.safe_dump(stored, sort_keys=False))
+    resumed = AssemblyMission(scenario, out, robot=astrobee, planner=straight_plan, tracker=perfect_track,
+                              progress=False).run(resume=True)
+    assert resumed.resumed_legs == 2
+    _same_mission(resumed, straight)
+
+
 # ---------------------------------------------------------------------------- with scenario events
 def perfect_pieces(robot, reference, x0, keepouts, settings, *, joint_targets=None, until=None, **_):
     """Flies the reference exactly up to ``until`` on the control grid, with a log (a leg flown in
