@@ -6,8 +6,17 @@ import pytest
 from _linear_steer_reference import steer_linear_dense
 from _planning_world import space as di_space
 from ompl_lqr.errors import InputError
-from ompl_lqr.planning import linear_steer
+from ompl_lqr.planning import kernels, linear_steer
 from ompl_lqr.planning.space import LQRSpace
+
+
+@pytest.fixture(autouse=True, params=["compiled", "numpy"])
+def steer_path(request, monkeypatch):
+    """Every test on both evaluations of the forms: the compiled kernels and the numpy path."""
+    if request.param == "compiled" and kernels.njit is None:
+        pytest.skip("numba is not installed: only the numpy path exists")
+    monkeypatch.setattr(kernels, "ENABLED", request.param == "compiled")
+    return request.param
 
 
 @pytest.fixture(scope="module")

@@ -25,6 +25,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import InputError
+from . import kernels
 
 
 @lru_cache(maxsize=None)
@@ -106,6 +107,8 @@ class LinearSteer:
 
     def _limits(self, rows: np.ndarray) -> np.ndarray:
         sp, N = self._space, self._N
+        if kernels.ENABLED:
+            return self._limits_compiled(rows)
         if rows.size == 1:   # one steer (the extension, a goal connection)
             r = int(rows[0])
             forms = sp.entry(int(self._ids[r])).forms
@@ -125,6 +128,22 @@ class LinearSteer:
                 U = forms.U0[:N] @ self._dx0[r].T
             bad = ~((U <= sp.u_high[:, None]) & (U >= sp.u_low[:, None])).all(axis=1)  # (N, r); NaN is bad
             out[sel] = np.where(bad.any(axis=0), bad.argmax(axis=0), N) >= self.steps[r]
+        return out
+
+    def _limits_compiled(self, rows: np.ndarray) -> np.ndarray:
+        """:meth:`_limits` by :func:`.kernels.inputs_within`: one call per entry of the rows."""
+        sp = self._space
+        out = np.empty(rows.size, bool)
+        ids = self._ids[rows]
+        first = int(ids[0])
+        groups = [(first, slice(None))] if (ids == first).all() else \
+            [(int(e), np.flatnonzero(ids == e)) for e in np.unique(ids)]
+        for e, sel in groups:
+            forms = sp.entry(e).forms
+            got = out[sel] if isinstance(sel, slice) else np.empty(sel.size, bool)
+            kernels.inputs_within(forms.U, forms.U0, self._dx0, self._g, self.steps, rows[sel], sp.u_low,
+                                  sp.u_high, got)
+            out[sel] = got
         return out
 
     # ------------------------------------------------------------------ states and controls
@@ -185,6 +204,9 @@ def steer_linear(space, X0, targets, entries, max_steps: int | None = None) -> L
     N = space.steer_steps if max_steps is None else int(max_steps)
     ids = np.broadcast_to(np.asarray(entries, np.int64), (m,))
     out = LinearSteer(space, T, X - T, ids, N)
+    if kernels.ENABLED:
+        _evaluate_compiled(space, out)
+        return out
     first = int(ids[0])
     if m > 1 and np.all(ids == first):
         _evaluate(space, out, slice(None), first)
@@ -240,3 +262,18 @@ def _evaluate(space, out: LinearSteer, rows, e: int) -> None:
     steps = np.where(reached, hit.argmax(axis=0), N)
     out.steps[rows], out.reached[rows] = steps, reached
     out.cost[rows] = 0.5 * np.einsum("rp,rp->r", Wp[steps], zz)
+
+
+def _evaluate_compiled(space, out: LinearSteer) -> None:
+    """:func:`_evaluate` of every row by :func:`.kernels.steer_rows`: one call for a batch on one
+    entry, one per row otherwise (the rewire's rows with each node's own LQR)."""
+    ids, N, m = out._ids, out._N, out._ids.shape[0]
+    first = int(ids[0])
+    spans = [(first, 0, m)] if m == 1 or (ids == first).all() else [(int(ids[r]), r, r + 1) for r in range(m)]
+    for e, start, stop in spans:
+        ent = space.entry(e)
+        if ent.Phi.shape[0] <= N:
+            raise InputError("max_steps", N, f"exceeds the precomputed horizon {ent.Phi.shape[0] - 1}")
+        f = ent.forms
+        kernels.steer_rows(f.V, f.W, f.V0, f.W0, f.x_op, f.drift, out._dx0, out._T, start, stop,
+                           space.reach_tolerance, N, out.steps, out.reached, out.cost, out._g)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import fixed_time_steer
+from . import fixed_time_steer, kernels
 
 ARRAYS = ("X", "parent", "cost", "S", "K", "entry", "edge_target", "at_goal", "goal_distance", "step")
 
@@ -107,10 +107,14 @@ class Tree:
             if q is not None:
                 q2[:done] = q[:done]
             q = q2
-        if done < n:
-            q[done:n] = np.einsum("ni,ni->n", self.X[done:n] @ local.S, self.X[done:n])
         self._metric_rows[local.entry] = (q, n)
         x = np.asarray(x, float)
+        if kernels.ENABLED:   # the same expression in one compiled pass (:func:`.kernels.metric_rows`)
+            V = np.empty(n)
+            kernels.metric_rows(self.X, local.S, q, done, n, x, V)
+            return V
+        if done < n:
+            q[done:n] = np.einsum("ni,ni->n", self.X[done:n] @ local.S, self.X[done:n])
         b = local.S @ x
         return 0.5 * q[:n] - self.X[:n] @ b + 0.5 * (x @ b)
 
