@@ -275,5 +275,5 @@ def _evaluate_compiled(space, out: LinearSteer) -> None:
         if ent.Phi.shape[0] <= N:
             raise InputError("max_steps", N, f"exceeds the precomputed horizon {ent.Phi.shape[0] - 1}")
         f = ent.forms
-        kernels.steer_rows(f.V, f.W, f.V0, f.W0, f.x_op, f.drift, out._dx0, out._T, start, stop,
+        kernels.steer_rows(ent.Phi[1], ent.S, f.W, f.W0, f.x_op, f.drift, out._dx0, out._T, start, stop,
                            space.reach_tolerance, N, out.steps, out.reached, out.cost, out._g)

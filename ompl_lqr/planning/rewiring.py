@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import fixed_time_steer
+from . import fixed_time_steer, kernels
 from .space import LQRSpace
 
 
@@ -24,7 +24,7 @@ def choose_parent(p, x_new, local, near: np.ndarray, fallback):
         near = np.union1d(near, p.nodes.ancestors(np.append(near, i_near), p.ancestors))
     cand = near[near != i_near]
     if cand.size:
-        est = p.nodes.cost[cand] + p.space.cost_to_go(p.nodes.X[cand], x_new, local, p._about)
+        est = p.nodes.cost[cand] + _cost_to_new(p, cand, x_new, local)
         cand = cand[np.argsort(est)[: p.max_candidates]]
         cand = cand[p.nodes.cost[cand] < p.nodes.cost[i_near] + best[1]]
     if cand.size == 0:
@@ -49,13 +49,16 @@ def rewire(p, i_new: int, near: np.ndarray) -> int:
     cand = near[(near != p.nodes.parent[i_new]) & (near != i_new)]
     # never an ancestor of the new node (a cycle): with near-zero edge costs (fixed_time edges
     # resting at the goal cost ~0 about it) rounding can make one look cheaper
-    chain = set(p.nodes.path(i_new))    # the new node's ancestors: one walk up its branch (hot path)
-    cand = cand[np.fromiter((int(c) not in chain for c in cand), bool, cand.size)]
+    cand = cand[_off_branch(p.nodes, i_new, cand)]
     if cand.size == 0:
         return 0
     x_new, c_new = p.nodes.X[i_new], p.nodes.cost[i_new]
     if p.space.steer_model == "fixed_time":
         est = c_new + fixed_time_steer.min_cost(p.space, x_new, p.nodes.X[cand], p.nodes.entry[cand], p._about)
+    elif kernels.ENABLED:    # each node's own S, read in place
+        est = np.empty(cand.size)
+        kernels.metric_from(x_new, p.nodes.X, p.nodes.S, cand, est)
+        est += c_new
     else:
         est = c_new + LQRSpace.cost_to_go_each(x_new, p.nodes.X[cand], p.nodes.S[cand])
     gain = p.nodes.cost[cand] - est
@@ -90,3 +93,21 @@ def rewire(p, i_new: int, near: np.ndarray) -> int:
         count += 1
     p.rewires += count
     return count
+
+
+def _cost_to_new(p, cand: np.ndarray, x_new, local) -> np.ndarray:
+    """(m,) V_new(node) of the candidate parents (the LQR about x_new; fixed_time: its own metric)."""
+    if kernels.ENABLED and p.space.steer_model != "fixed_time":
+        out = np.empty(cand.size)
+        kernels.metric_rows_to(p.nodes.X, cand, local.x, local.S, local.s, float(local.c), out)
+        return out
+    return p.space.cost_to_go(p.nodes.X[cand], x_new, local, p._about)
+
+
+def _off_branch(tree, i: int, cand: np.ndarray) -> np.ndarray:
+    """(m,) True where a candidate is not node i or one of its ancestors (re-parenting one to i
+    would close a cycle): one walk up i's branch."""
+    if kernels.ENABLED:
+        return kernels.not_on_branch(tree.parent, i, cand)
+    chain = set(tree.path(i))
+    return np.fromiter((int(c) not in chain for c in cand), bool, cand.size)

@@ -26,6 +26,7 @@ from ..validation import as_array
 from ..errors import InputError
 from ..scene.clearance import (is_moving, points_clearance, points_free, sampling_step, segment_samples,
                               smallest_length)
+from . import kernels
 from .point_test import compile_point_test
 
 
@@ -138,6 +139,9 @@ class PositionChecker:
         X = np.asarray(states, float)
         single = X.ndim == 2
         X = X[None] if single else X
+        if kernels.ENABLED and self._point_test is not None:   # the same test compiled in one pass
+            out = self._first_collision_compiled(X)
+            return out[0] if single else out
         m, n1 = X.shape[:2]
         P = self.positions(X)
         ok = self.points_free(P.reshape(-1, 3)).reshape(m, n1)
@@ -156,6 +160,16 @@ class PositionChecker:
         first = np.where(seg.all(axis=1), n1 - 1, np.argmin(seg, axis=1))
         out = np.where(ok[:, 0], first, -1)
         return out[0] if single else out
+
+    def _first_collision_compiled(self, X: np.ndarray) -> np.ndarray:
+        """:meth:`first_collision` by :func:`.kernels.first_collision` (static ellipsoids and boxes;
+        the interior tests stop at a trajectory's first collision)."""
+        t = self._point_test
+        out = np.empty(X.shape[0], np.int64)
+        self.point_checks += kernels.first_collision(X, self.position_indices, self.pad, self.low, self.high,
+                                                     self._open_box, t._L, t._cL, t._R, t._cR, t.box_halves,
+                                                     t.radius * t.radius, self.resolution, out)
+        return out
 
     def trajectories_free(self, states) -> np.ndarray:
         """(m,) True where the whole trajectory (m, N+1, d) is collision-free."""
