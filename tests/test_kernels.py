@@ -37,28 +37,27 @@ def test_metric_rows_equals_the_numpy_expansion(rng):
     np.testing.assert_allclose(V, 0.5 * np.einsum("ni,ij,nj->n", X[:n] - x, S, X[:n] - x), rtol=1e-9)
 
 
-def test_smallest_is_the_k_smallest_in_order_ties_to_the_earlier(rng):
-    V = rng.random(1000)
-    for k in (1, 7, 28, 999):
-        idx = kernels.smallest(V, k)
-        assert sorted(idx.tolist()) == sorted(np.argpartition(V, k - 1)[:k].tolist())
-        assert np.all(np.diff(V[idx]) >= 0)
-    W = np.array([3.0, 1.0, 2.0, 1.0, 1.0, 0.5])
-    assert kernels.smallest(W, 3).tolist() == [5, 1, 3]
-
-
-def test_inputs_within_rejects_nan_and_checks_only_the_steps_taken():
-    U = np.zeros((4, 1, 2))
-    U0 = np.ones((4, 1, 1))
-    U0[3] = 100.0                       # only step 3 leaves the limits
-    D = np.array([[0.5], [np.nan]])
-    G = np.zeros((2, 1))
-    out = np.empty(2, bool)
-    lo, hi = np.array([-1.0]), np.array([1.0])
-    kernels.inputs_within(U, U0, D, G, np.array([3, 1]), np.array([0, 1]), lo, hi, out)
-    assert out.tolist() == [True, False]
-    kernels.inputs_within(U, U0, D, G, np.array([4, 0]), np.array([0, 1]), lo, hi, out)
-    assert out.tolist() == [False, True]
+def test_steer_batch_on_a_scalar_loop_reaches_costs_and_tests_the_inputs_taken():
+    # dx_k = 0.5^k, V_k = 0.25^k: reached at k = 4 (0.25^4 <= 0.01), inputs u_k = -2 (0.5^k)
+    loops = [np.array([[[0.5]]]), np.ones((1, 1, 1)), np.ones((1, 1, 1)), np.array([[[-2.0]]]),
+             np.zeros((1, 1)), np.zeros((1, 1, 1))]
+    D, T = np.array([[1.0], [np.nan], [1.0]]), np.zeros((3, 1))
+    steps, reached, cost = np.empty(3, np.int64), np.empty(3, bool), np.empty(3)
+    G, within = np.empty((3, 1)), np.empty(3, bool)
+    ids = np.zeros(3, np.int64)
+    kernels.steer_batch(*loops, ids, D, T, 0.01, 10, np.array([-3.0]), np.array([3.0]), steps, reached, cost, G, within)
+    assert steps.tolist() == [4, 10, 4] and reached.tolist() == [True, False, True]
+    assert within.tolist() == [True, False, True]          # NaN inputs are outside the limits
+    assert cost[0] == pytest.approx(0.5 * sum(0.25 ** k for k in range(4)), rel=1e-15)
+    kernels.steer_batch(*loops, ids, D, T, 0.01, 10, np.array([-1.5]), np.array([3.0]), steps, reached, cost, G, within)
+    assert within.tolist() == [False, False, False]        # u_0 = -2 < -1.5
+    kernels.steer_batch(*loops, ids, D, T, 0.2, 10, np.array([-0.3]), np.array([3.0]), steps, reached, cost, G, within)
+    assert steps[0] == 2 and not within[0]                 # u_1 = -1 < -0.3 within the 2 steps taken
+    kernels.steer_batch(*loops, ids, D, T, 0.2, 10, np.array([-1.1]), np.array([3.0]), steps, reached, cost, G, within)
+    assert steps[0] == 2 and not within[0]                 # u_0 = -2
+    loops[0] = np.array([[[0.5]]])
+    kernels.steer_batch(*loops, ids, D, T, 0.0624, 10, np.array([-1.1]), np.array([3.0]), steps, reached, cost, G, within)
+    assert steps[0] == 3
 
 
 def _tree(configuration: str, iterations: int, seed: int = 0) -> dict:
@@ -72,7 +71,7 @@ def _tree(configuration: str, iterations: int, seed: int = 0) -> dict:
 
 
 @needs_numba
-@pytest.mark.parametrize("configuration", ["lqr_rrtstar", "lqr_rrtstar_guided"])
+@pytest.mark.parametrize("configuration", ["lqr_rrtstar", "lqr_rrtstar_guided", "lqr_rrtstar_kinodynamic"])
 def test_trees_grown_with_the_kernels_equal_the_numpy_trees(numpy_path, configuration):
     numpy_path(False)
     ref = _tree(configuration, 500)

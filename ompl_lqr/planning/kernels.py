@@ -66,30 +66,6 @@ def metric_rows(X, S, q, done, n, x, out):
 
 
 @_jit
-def smallest(V, k):
-    """Indices of the k smallest values of V (ties: the earlier index), in increasing value."""
-    n = V.shape[0]
-    idx = np.empty(k, np.int64)
-    val = np.empty(k)
-    m = 0
-    for r in range(n):
-        v = V[r]
-        if m == k and not v < val[m - 1]:
-            continue
-        p = m if m < k else k - 1   # insertion into the sorted front
-        while p > 0 and val[p - 1] > v:
-            if p < k:
-                val[p] = val[p - 1]
-                idx[p] = idx[p - 1]
-            p -= 1
-        val[p] = v
-        idx[p] = r
-        if m < k:
-            m += 1
-    return idx[:m]
-
-
-@_jit
 def _drift(T, r, x_op, drift, g):
     """g = (T[r] - x_op) @ drift into g; True when any g is nonzero (or NaN)."""
     d = g.shape[0]
@@ -104,24 +80,8 @@ def _drift(T, r, x_op, drift, g):
 
 
 @_jit
-def _packed_products(D, G, r, moving, zz):
-    """zz = the packed products z_i z_j (i <= j, row-major) of z = [D[r]; G[r]] (moving) or D[r];
-    returns their number."""
-    d = D.shape[1]
-    w = 2 * d if moving else d
-    t = 0
-    for i in range(w):
-        zi = D[r, i] if i < d else G[r, i - d]
-        for j in range(i, w):
-            zj = D[r, j] if j < d else G[r, j - d]
-            zz[t] = zi * zj
-            t += 1
-    return t
-
-
-@_jit
 def _lyapunov(S, dx):
-    """dx' S dx (twice the LQR cost-to-go)."""
+    """dx' S dx."""
     d = dx.shape[0]
     v = 0.0
     for i in range(d):
@@ -133,76 +93,60 @@ def _lyapunov(S, dx):
 
 
 @_jit
-def steer_rows(Acl, S, W, W0, x_op, drift, D, T, start, stop, tol, N, steps, reached, cost, G):
-    """Rows start..stop of a linear steer batch on one entry (closed loop Acl, cost-to-go S, the
-    packed cumulative cost forms W on z = [dx0; g], W0 on dx0: :class:`.linear_steer.SteerForms`),
-    dx0 = D[r], target T[r]: G[r] = g = (T[r] - x_op) @ drift; dx_{k+1} = Acl dx_k + g, steps =
-    the first k <= N with dx_k'S dx_k <= tol max(dx_0'S dx_0, 2e-12) (else N, not reached) — the
-    packed V_k forms' test, on the recursion (in cache: no (N+1, p) form to stream); cost =
-    1/2 W[steps] zz (zz: z's packed products)."""
-    d = D.shape[1]
-    zz = np.empty(W.shape[1])
-    dx = np.empty(d)
-    nxt = np.empty(d)
-    for r in range(start, stop):
-        moving = _drift(T, r, x_op, drift, G[r])
-        for i in range(d):
-            dx[i] = D[r, i]
-        v0 = _lyapunov(S, dx)
-        thr = tol * max(v0, 2e-12)
-        n = N
-        hit = v0 <= thr
-        if hit:
-            n = 0
-        else:
-            for k in range(1, N + 1):
-                for i in range(d):
-                    t = 0.0
-                    for j in range(d):
-                        t += Acl[i, j] * dx[j]
-                    nxt[i] = t + G[r, i] if moving else t
-                for i in range(d):
-                    dx[i] = nxt[i]
-                if _lyapunov(S, dx) <= thr:
-                    n = k
-                    hit = True
-                    break
-        p = _packed_products(D, G, r, moving, zz)
-        Wp = W if moving else W0
-        w = 0.0
-        for t in range(p):
-            w += Wp[n, t] * zz[t]
-        steps[r], reached[r], cost[r] = n, hit, 0.5 * w
+def _inputs_ok(K, dx, low, high):
+    """Every input of u = K dx inside [low, high] (NaN: outside)."""
+    for a in range(K.shape[0]):
+        u = 0.0
+        for j in range(dx.shape[0]):
+            u += K[a, j] * dx[j]
+        if not (u <= high[a] and u >= low[a]):
+            return False
+    return True
 
 
 @_jit
-def inputs_within(U, U0, D, G, steps, rows, low, high, out):
-    """out[a] for row r = rows[a]: every input u_k = K Z_k z (k < steps[r]) inside [low, high]
-    (NaN: outside), from the forms U (on z = [D[r]; G[r]]) or U0 (on D[r], when G[r] is zero)."""
-    d, nu = D.shape[1], U.shape[1]
-    for a in range(rows.shape[0]):
-        r = rows[a]
-        moving = False
+def steer_batch(Acl, S, stage, K, x_op, drift, ids, D, T, tol, N, low, high, steps, reached, cost, G, within):
+    """m linear closed-loop steers (:mod:`.linear_steer`), row r on entry e = ids[r] of the stacked
+    closed loops (:class:`.local_lqr.ClosedLoops`): dx_0 = D[r], g = G[r] = (T[r] - x_op[e]) @
+    drift[e], dx_{k+1} = Acl[e] dx_k + g. steps = the first k <= N with dx_k'S dx_k <= tol
+    max(dx_0'S dx_0, 2e-12) (else N, not reached); cost = 1/2 sum_{k < steps} dx_k' stage[e] dx_k
+    (stage = Q + K'RK); within = every input K[e] dx_k (k < steps) inside [low, high]. The packed
+    forms' values by the recursion they were built from: a few d x d matrices in cache instead
+    of (N+1, p) forms streamed per row."""
+    m, d = D.shape
+    dx = np.empty(d)
+    nxt = np.empty(d)
+    for r in range(m):
+        e = ids[r]
+        moving = _drift(T, r, x_op[e], drift[e], G[r])
+        A, Se, Qe, Ke = Acl[e], S[e], stage[e], K[e]
         for i in range(d):
-            moving = moving or G[r, i] != 0.0
-        ok = True
-        for k in range(steps[r]):
-            for b in range(nu):
-                u = 0.0
-                if moving:
-                    for t in range(d):
-                        u += U[k, b, t] * D[r, t]
-                    for t in range(d):
-                        u += U[k, b, d + t] * G[r, t]
-                else:
-                    for t in range(d):
-                        u += U0[k, b, t] * D[r, t]
-                if not (u <= high[b] and u >= low[b]):
-                    ok = False
+            dx[i] = D[r, i]
+        v0 = _lyapunov(Se, dx)
+        thr = tol * max(v0, 2e-12)
+        n = N
+        hit = v0 <= thr
+        bad = N
+        c = 0.0
+        if hit:
+            n = 0
+        else:
+            for k in range(N):
+                c += _lyapunov(Qe, dx)
+                if bad == N and not _inputs_ok(Ke, dx, low, high):
+                    bad = k
+                for i in range(d):
+                    t = 0.0
+                    for j in range(d):
+                        t += A[i, j] * dx[j]
+                    nxt[i] = t + G[r, i] if moving else t
+                for i in range(d):
+                    dx[i] = nxt[i]
+                if _lyapunov(Se, dx) <= thr:
+                    n = k + 1
+                    hit = True
                     break
-            if not ok:
-                break
-        out[a] = ok
+        steps[r], reached[r], cost[r], within[r] = n, hit, 0.5 * c, bad >= n
 
 
 @_jit
@@ -326,8 +270,8 @@ def metric_from(x, X, S, rows, out):
 
 
 @_jit
-def not_on_branch(parent, i, rows):
-    """(len(rows),) True where rows[a] is not node i or one of its ancestors (parent: -1 at the root)."""
+def not_on_branch(parent, i, rows, out):
+    """out[a] = rows[a] is not node i or one of its ancestors (parent: -1 at the root)."""
     depth = 0
     k = i
     while k >= 0:
@@ -339,10 +283,70 @@ def not_on_branch(parent, i, rows):
         chain[depth] = k
         depth += 1
         k = parent[k]
-    out = np.ones(rows.shape[0], np.bool_)
     for a in range(rows.shape[0]):
+        out[a] = True
         for t in range(depth):
             if chain[t] == rows[a]:
                 out[a] = False
                 break
-    return out
+
+
+@_jit
+def rollout_row(Phi, Gk, K, dx0, g, target, n, reached, X, U):
+    """One linear steer materialised (:meth:`.linear_steer.LinearSteer._rollout`): X[k] = target +
+    Phi[k] dx0 + G[k] g (k <= n; after n the end state, the target when reached), U[k] = K dx_k
+    for k < n, zero after. X (N+1, d), U (N, nu)."""
+    d, nu = dx0.shape[0], K.shape[0]
+    moving = False
+    for i in range(d):
+        moving = moving or g[i] != 0.0
+    dx = np.empty(d)
+    for k in range(n + 1):
+        for i in range(d):
+            t = 0.0
+            for j in range(d):
+                t += Phi[k, i, j] * dx0[j]
+            if moving:
+                s = 0.0
+                for j in range(d):
+                    s += Gk[k, i, j] * g[j]
+                t += s
+            dx[i] = t
+        if k < n:
+            for a in range(nu):
+                u = 0.0
+                for j in range(d):
+                    u += dx[j] * K[a, j]
+                U[k, a] = u
+        if k == n and reached:
+            for i in range(d):
+                dx[i] = 0.0
+        for i in range(d):
+            X[k, i] = target[i] + dx[i]
+    for k in range(n + 1, X.shape[0]):
+        for i in range(d):
+            X[k, i] = X[n, i]
+    for k in range(n, U.shape[0]):
+        for a in range(nu):
+            U[k, a] = 0.0
+
+
+@_jit
+def edge_cost(states, controls, target, Q, R):
+    """1/2 sum_k (x_k - target)'Q(x_k - target) + u_k'R u_k over the edge's steps (k < n)."""
+    n, d, nu = controls.shape[0], states.shape[1], controls.shape[1]
+    qs = 0.0
+    for k in range(n):
+        for i in range(d):
+            t = 0.0
+            for j in range(d):
+                t += Q[i, j] * (states[k, j] - target[j])
+            qs += (states[k, i] - target[i]) * t
+    rs = 0.0
+    for k in range(n):
+        for a in range(nu):
+            t = 0.0
+            for b in range(nu):
+                t += R[a, b] * controls[k, b]
+            rs += controls[k, a] * t
+    return 0.5 * (qs + rs)

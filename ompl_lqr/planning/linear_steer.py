@@ -107,8 +107,6 @@ class LinearSteer:
 
     def _limits(self, rows: np.ndarray) -> np.ndarray:
         sp, N = self._space, self._N
-        if kernels.ENABLED:
-            return self._limits_compiled(rows)
         if rows.size == 1:   # one steer (the extension, a goal connection)
             r = int(rows[0])
             forms = sp.entry(int(self._ids[r])).forms
@@ -130,22 +128,6 @@ class LinearSteer:
             out[sel] = np.where(bad.any(axis=0), bad.argmax(axis=0), N) >= self.steps[r]
         return out
 
-    def _limits_compiled(self, rows: np.ndarray) -> np.ndarray:
-        """:meth:`_limits` by :func:`.kernels.inputs_within`: one call per entry of the rows."""
-        sp = self._space
-        out = np.empty(rows.size, bool)
-        ids = self._ids[rows]
-        first = int(ids[0])
-        groups = [(first, slice(None))] if (ids == first).all() else \
-            [(int(e), np.flatnonzero(ids == e)) for e in np.unique(ids)]
-        for e, sel in groups:
-            forms = sp.entry(e).forms
-            got = out[sel] if isinstance(sel, slice) else np.empty(sel.size, bool)
-            kernels.inputs_within(forms.U, forms.U0, self._dx0, self._g, self.steps, rows[sel], sp.u_low,
-                                  sp.u_high, got)
-            out[sel] = got
-        return out
-
     # ------------------------------------------------------------------ states and controls
     def _rollout(self, rows) -> tuple[np.ndarray, np.ndarray]:
         """(states (r, N+1, d), controls (r, N, nu)) of ``rows``, by the plain closed-loop formula."""
@@ -156,6 +138,10 @@ class LinearSteer:
         for r, i in enumerate(rows):
             ent = sp.entry(int(self._ids[i]))
             g = self._g[i]
+            if kernels.ENABLED:
+                kernels.rollout_row(ent.Phi, ent.G, ent.K, self._dx0[i], g, self._T[i], int(self.steps[i]),
+                                    bool(self.reached[i]), X[r], Uc[r])
+                continue
             dX = ent.Phi[: N + 1] @ self._dx0[i]
             if g.any():
                 dX += ent.G[: N + 1] @ g
@@ -202,7 +188,9 @@ def steer_linear(space, X0, targets, entries, max_steps: int | None = None) -> L
     T = np.asarray(targets, float).reshape(X.shape)
     m = X.shape[0]
     N = space.steer_steps if max_steps is None else int(max_steps)
-    ids = np.broadcast_to(np.asarray(entries, np.int64), (m,))
+    ids = np.asarray(entries, np.int64)
+    if ids.shape != (m,):
+        ids = np.full(m, ids) if ids.ndim == 0 else np.broadcast_to(ids, (m,))
     out = LinearSteer(space, T, X - T, ids, N)
     if kernels.ENABLED:
         _evaluate_compiled(space, out)
@@ -265,15 +253,12 @@ def _evaluate(space, out: LinearSteer, rows, e: int) -> None:
 
 
 def _evaluate_compiled(space, out: LinearSteer) -> None:
-    """:func:`_evaluate` of every row by :func:`.kernels.steer_rows`: one call for a batch on one
-    entry, one per row otherwise (the rewire's rows with each node's own LQR)."""
-    ids, N, m = out._ids, out._N, out._ids.shape[0]
-    first = int(ids[0])
-    spans = [(first, 0, m)] if m == 1 or (ids == first).all() else [(int(ids[r]), r, r + 1) for r in range(m)]
-    for e, start, stop in spans:
-        ent = space.entry(e)
-        if ent.Phi.shape[0] <= N:
-            raise InputError("max_steps", N, f"exceeds the precomputed horizon {ent.Phi.shape[0] - 1}")
-        f = ent.forms
-        kernels.steer_rows(ent.Phi[1], ent.S, f.W, f.W0, f.x_op, f.drift, out._dx0, out._T, start, stop,
-                           space.reach_tolerance, N, out.steps, out.reached, out.cost, out._g)
+    """steps, reached, cost and within_limits of every row in one :func:`.kernels.steer_batch`
+    call, each row on its entry's closed loop (:class:`~.local_lqr.ClosedLoops`)."""
+    N = out._N
+    horizon = space.entry(int(out._ids[0])).Phi.shape[0]   # one horizon for all entries of a cache
+    if horizon <= N:
+        raise InputError("max_steps", N, f"exceeds the precomputed horizon {horizon - 1}")
+    out._within = np.empty(out._ids.shape[0], bool)
+    kernels.steer_batch(*space.lqr_cache.closed_loops.arrays(), out._ids, out._dx0, out._T, space.reach_tolerance,
+                        N, space.u_low, space.u_high, out.steps, out.reached, out.cost, out._g, out._within)

@@ -53,6 +53,34 @@ class LinearEntry:
     fixed_limits: Limits | None = None
 
 
+class ClosedLoops:
+    """The closed loops of the linear entries stacked by entry id (grown by doubling), for the
+    compiled steer (:func:`.kernels.steer_batch`): ``Acl`` = A + BK, ``S``, ``stage`` = Q + K'RK,
+    ``K``, ``x_op``, ``drift`` = (A - I)'."""
+
+    NAMES = ("Acl", "S", "stage", "K", "x_op", "drift")
+
+    def __init__(self, d: int, m: int):
+        self.n = 0
+        shapes = {"Acl": (d, d), "S": (d, d), "stage": (d, d), "K": (m, d), "x_op": (d,), "drift": (d, d)}
+        for name in self.NAMES:
+            setattr(self, name, np.empty((8,) + shapes[name]))
+
+    def append(self, e: int, Acl, S, stage, K, x_op, drift) -> None:
+        if e >= self.Acl.shape[0]:
+            for name in self.NAMES:
+                old = getattr(self, name)
+                new = np.empty((2 * old.shape[0],) + old.shape[1:])
+                new[: self.n] = old[: self.n]
+                setattr(self, name, new)
+        for name, value in zip(self.NAMES, (Acl, S, stage, K, x_op, drift)):
+            getattr(self, name)[e] = value
+        self.n = e + 1
+
+    def arrays(self) -> tuple:
+        return self.Acl, self.S, self.stage, self.K, self.x_op, self.drift
+
+
 class LQRCache:
     """The :class:`LinearEntry` per operating point and the :class:`LocalLQR` per target state of
     one :class:`~.space.LQRSpace` (its model, weights, step and metric settings); at most ``size``
@@ -66,6 +94,7 @@ class LQRCache:
         self._by_state: dict[bytes, LocalLQR] = {}
         self.linearizations = 0
         self._rest = None
+        self.closed_loops = ClosedLoops(space.nx, space.nu)   # the linear entries' (steer_model linear)
 
     def operating_point(self, x) -> tuple[bytes, np.ndarray]:
         """(cache key, linearisation point) of the LQR used for target ``x`` (see the space's
@@ -115,6 +144,8 @@ class LQRCache:
         G = np.concatenate([np.zeros((1, nx, nx)), np.cumsum(Phi[:N], axis=0)])
         if fixed is None:
             forms = SteerForms.build(Phi, G, sol.K, sol.S, sp.Q, sp.R, Ad, x_op)
+            self.closed_loops.append(len(self.entries), Acl, sol.S, sp.Q + sol.K.T @ sp.R @ sol.K, sol.K, x_op,
+                                     forms.drift)
         self.entries.append(LinearEntry(x_op.copy(), Ad, Bd, sol.K, sol.S, Phi, KPhi, M, G, forms, fixed, limits))
         self._entry_index[key] = len(self.entries) - 1
         self.linearizations += 1

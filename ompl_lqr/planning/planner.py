@@ -30,7 +30,7 @@ from ompl import base as ob
 
 from ..errors import OmplLqrError
 from ..trajectory import Trajectory
-from . import guide, kernels, parameters, rewiring, solution, steering
+from . import guide, parameters, rewiring, solution, steering
 from .goal import GoalTarget
 from .sampling import Turn
 from .space import LQRSpace
@@ -193,10 +193,8 @@ class LQRRRTstar(ob.Planner):
         else:
             k = self.k_nearest or int(math.ceil(math.e * (1.0 + 1.0 / self.space.nx) * math.log(n + 1)))
             k = min(k, n)
-            if k >= n:
-                idx = np.arange(n)
-            else:
-                idx = kernels.smallest(V, k) if kernels.ENABLED else np.argpartition(V, k - 1)[:k]
+            # argpartition's order is kept: downstream ties (equal costs) are broken by it
+            idx = np.argpartition(V, k - 1)[:k] if k < n else np.arange(n)
         if idx.size > self.max_near:
             idx = idx[np.argpartition(V[idx], self.max_near - 1)[: self.max_near]]
         return idx

@@ -108,6 +108,8 @@ def _off_branch(tree, i: int, cand: np.ndarray) -> np.ndarray:
     """(m,) True where a candidate is not node i or one of its ancestors (re-parenting one to i
     would close a cycle): one walk up i's branch."""
     if kernels.ENABLED:
-        return kernels.not_on_branch(tree.parent, i, cand)
+        out = np.empty(cand.size, bool)
+        kernels.not_on_branch(tree.parent, i, cand, out)
+        return out
     chain = set(tree.path(i))
     return np.fromiter((int(c) not in chain for c in cand), bool, cand.size)

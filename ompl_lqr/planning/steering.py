@@ -20,7 +20,7 @@ import numpy as np
 
 from ..model.discretize import rk4_step
 from ..validation import as_array
-from . import fixed_time_steer, linear_steer
+from . import fixed_time_steer, kernels, linear_steer
 from .local_lqr import LocalLQR
 
 
@@ -156,6 +156,8 @@ def steer_many(space, X0, targets, locals_, max_steps: int | None = None, about=
     the model ``steer_model`` says (linear closed loop, clipped nonlinear RK4 rollout, or the
     fixed-final-state steer at its best horizon, its cost about ``about``: None = the target)."""
     X = np.array(X0, float, ndmin=2)
+    if isinstance(locals_, LocalLQR) and space.steer_model != "nonlinear":   # one LQR: its entry for all rows
+        return steer_entries(space, X, targets, locals_.entry, max_steps, about)
     locs = [locals_] * X.shape[0] if isinstance(locals_, LocalLQR) else list(locals_)
     if space.steer_model == "nonlinear":
         return steer_nonlinear(space, X, targets, np.array([l.K for l in locs]), np.array([l.S for l in locs]),
@@ -247,6 +249,9 @@ def follow_nonlinear(space, states, controls, gains) -> tuple[np.ndarray, np.nda
 
 def edge_cost(space, states, controls, target) -> float:
     """The LQR stage cost of a trajectory measured relative to ``target`` (its end state)."""
+    if kernels.ENABLED:
+        return float(kernels.edge_cost(np.asarray(states, float), np.asarray(controls, float),
+                                       np.asarray(target, float), space.Q, space.R))
     dx = np.asarray(states, float)[:-1] - np.asarray(target, float)
     u = np.asarray(controls, float)
     return float(0.5 * (np.einsum("ni,ij,nj->", dx, space.Q, dx) + np.einsum("ni,ij,nj->", u, space.R, u)))

@@ -85,6 +85,9 @@ class Tree:
             self.cost[k] += delta
             self.step[k] += shift
             stack.extend(self.children[k])
+        # j's cost exactly (c + (x - c) need not round to x): a later steer along the same edge
+        # then ties with it exactly, whatever the rounding of the steer's arithmetic
+        self.cost[j] = cost
 
     def time(self, i):
         """Arrival time(s) [s] of node(s) ``i``: t0 + dt x step."""
