@@ -60,6 +60,28 @@ def test_steer_batch_on_a_scalar_loop_reaches_costs_and_tests_the_inputs_taken()
     assert steps[0] == 3
 
 
+@needs_numba
+@pytest.mark.parametrize("scene", ["printer_to_site", "cluttered", "narrow_passage"])
+def test_first_collision_compiled_equals_the_numpy_check(numpy_path, scene, rng):
+    checker = PlanningProblem.from_scene(Scene.load(scene)).checker
+    assert checker._point_test is not None
+    low, high = checker.low, checker.high
+    lo, hi = np.where(np.isfinite(low), low, -3.0), np.where(np.isfinite(high), high, 3.0)
+    # random walks (steps up to ~3 x the resolution, so segments get interior tests), some leaving the box
+    starts = rng.uniform(lo - 0.2, hi + 0.2, size=(300, 1, 3))
+    walks = starts + np.cumsum(rng.normal(scale=checker.resolution, size=(300, 16, 3)), axis=1)
+    X = np.concatenate([walks, np.zeros((300, 16, 9))], axis=2)
+    X[:, :, checker.position_indices] = walks
+    X[7, 3, 0] = np.nan
+    numpy_path(False)
+    want = checker.first_collision(X)
+    numpy_path(True)
+    got = checker.first_collision(X)
+    np.testing.assert_array_equal(got, want)
+    assert (want == -1).any() and (want == 15).any() and ((want >= 0) & (want < 15)).any()
+    assert checker.first_collision(X[5]) == want[5] and checker.trajectories_free(X[:9]).tolist() == (want[:9] == 15).tolist()
+
+
 def _tree(configuration: str, iterations: int, seed: int = 0) -> dict:
     problem = PlanningProblem.from_scene(Scene.load("printer_to_site"))
     planner = problem.make_planner(configuration, seed=seed)
