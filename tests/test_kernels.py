@@ -35,6 +35,19 @@ def test_metric_rows_equals_the_numpy_expansion(rng):
     np.testing.assert_allclose(q[:n], ref_q, rtol=1e-12)
     np.testing.assert_allclose(V, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
     np.testing.assert_allclose(V, 0.5 * np.einsum("ni,ij,nj->n", X[:n] - x, S, X[:n] - x), rtol=1e-9)
+    s, c = rng.normal(size=d), 0.7                # the general form of the metric (s, c) and its row variants
+    dx = X[:n] - x
+    full = 0.5 * np.einsum("ni,ni->n", dx @ S, dx) + dx @ s + c
+    out = np.empty(n)
+    kernels.metric_to(X[:n], x, S, s, c, out)
+    np.testing.assert_allclose(out, full, rtol=1e-12, atol=1e-12 * np.abs(full).max())
+    rows = np.array([3, 0, 499, 3])
+    out = np.empty(4)
+    kernels.metric_rows_to(X, rows, x, S, s, c, out)
+    np.testing.assert_allclose(out, full[rows], rtol=1e-12)
+    Sj = np.stack([S, 2 * S, S + np.eye(d), S])
+    kernels.metric_from(x, X, np.concatenate([Sj, np.zeros((696, d, d))]), np.arange(4), out)
+    np.testing.assert_allclose(out, [0.5 * (x - X[j]) @ Sj[j] @ (x - X[j]) for j in range(4)], rtol=1e-12)
 
 
 def test_steer_batch_on_a_scalar_loop_reaches_costs_and_tests_the_inputs_taken():

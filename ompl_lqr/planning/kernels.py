@@ -232,23 +232,36 @@ def first_collision(X, pos, pad, low, high, open_box, L, cL, R, cR, halves, r2, 
 
 
 @_jit
-def metric_rows_to(X, rows, x, S, s, c, out):
-    """out[a] = V_x(X[rows[a]]) = 1/2 dx'S dx + s'dx + c, dx = X[rows[a]] - x (one LQR about x)."""
+def _metric_row(X, r, x, S, s, c, dx):
+    """V_x(X[r]) = 1/2 dx'S dx + s'dx + c, dx = X[r] - x (dx: scratch)."""
     d = x.shape[0]
-    dx = np.empty(d)
+    for i in range(d):
+        dx[i] = X[r, i] - x[i]
+    quad = 0.0
+    lin = 0.0
+    for i in range(d):
+        t = 0.0
+        for j in range(d):
+            t += dx[j] * S[j, i]
+        quad += t * dx[i]
+        lin += dx[i] * s[i]
+    return (0.5 * quad + lin) + c
+
+
+@_jit
+def metric_rows_to(X, rows, x, S, s, c, out):
+    """out[a] = V_x(X[rows[a]]) (one LQR about x: :func:`_metric_row`)."""
+    dx = np.empty(x.shape[0])
     for a in range(rows.shape[0]):
-        r = rows[a]
-        for i in range(d):
-            dx[i] = X[r, i] - x[i]
-        quad = 0.0
-        lin = 0.0
-        for i in range(d):
-            t = 0.0
-            for j in range(d):
-                t += dx[j] * S[j, i]
-            quad += t * dx[i]
-            lin += dx[i] * s[i]
-        out[a] = (0.5 * quad + lin) + c
+        out[a] = _metric_row(X, rows[a], x, S, s, c, dx)
+
+
+@_jit
+def metric_to(X, x, S, s, c, out):
+    """out[r] = V_x(X[r]) for every row of X (:func:`_metric_row`)."""
+    dx = np.empty(x.shape[0])
+    for r in range(X.shape[0]):
+        out[r] = _metric_row(X, r, x, S, s, c, dx)
 
 
 @_jit

@@ -30,7 +30,7 @@ from ..model.batched import LockedArmBase, LoopBatch, ProjectedSystem, batched_d
 from ..model.state_map import StateMap
 from ..trajectory import Trajectory
 from ..validation import as_array, check_symmetric_psd
-from . import fixed_time_steer, parameters, steering
+from . import fixed_time_steer, kernels, parameters, steering
 from .local_lqr import LinearEntry, LocalLQR, LQRCache
 from .steering import Steer, SteerBatch
 
@@ -268,6 +268,10 @@ class LQRSpace:
         loc = self.local(target) if local is None else local
         if self.steer_model == "fixed_time":
             return fixed_time_steer.min_cost(self, nodes, target, loc.entry, about)
+        if kernels.ENABLED:    # the same expression, compiled (no temporaries)
+            out = np.empty(nodes.shape[0])
+            kernels.metric_to(nodes, loc.x, loc.S, loc.s, float(loc.c), out)
+            return out
         dx = nodes - loc.x
         return 0.5 * np.einsum("ni,ni->n", dx @ loc.S, dx) + dx @ loc.s + loc.c
 
