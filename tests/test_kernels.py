@@ -46,7 +46,7 @@ def test_metric_rows_equals_the_numpy_expansion(rng):
     kernels.metric_rows_to(X, rows, x, S, s, c, out)
     np.testing.assert_allclose(out, full[rows], rtol=1e-12)
     Sj = np.stack([S, 2 * S, S + np.eye(d), S])
-    kernels.metric_from(x, X, np.concatenate([Sj, np.zeros((696, d, d))]), np.arange(4), out)
+    kernels.metric_from(x, X, Sj[::-1], np.array([3, 2, 1, 0] + [9] * 696), np.arange(4), out)
     np.testing.assert_allclose(out, [0.5 * (x - X[j]) @ Sj[j] @ (x - X[j]) for j in range(4)], rtol=1e-12)
 
 

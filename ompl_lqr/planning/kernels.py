@@ -265,19 +265,21 @@ def metric_to(X, x, S, s, c, out):
 
 
 @_jit
-def metric_from(x, X, S, rows, out):
-    """out[a] = V_j(x) = 1/2 (x - X[j])' S[j] (x - X[j]) for j = rows[a], each node's own S."""
+def metric_from(x, X, S, entry, rows, out):
+    """out[a] = V_j(x) = 1/2 (x - X[j])' S_e (x - X[j]) for j = rows[a], S_e = S[entry[j]] the
+    LQR of node j's entry (S stacked by entry: a few kB in cache, not a gather from every node's)."""
     d = x.shape[0]
     dx = np.empty(d)
     for a in range(rows.shape[0]):
         r = rows[a]
+        Se = S[entry[r]]
         for i in range(d):
             dx[i] = x[i] - X[r, i]
         quad = 0.0
         for i in range(d):
             t = 0.0
             for j in range(d):
-                t += dx[i] * S[r, i, j] * dx[j]
+                t += dx[i] * Se[i, j] * dx[j]
             quad += t
         out[a] = 0.5 * quad
 

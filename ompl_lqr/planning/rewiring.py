@@ -55,9 +55,9 @@ def rewire(p, i_new: int, near: np.ndarray) -> int:
     x_new, c_new = p.nodes.X[i_new], p.nodes.cost[i_new]
     if p.space.steer_model == "fixed_time":
         est = c_new + fixed_time_steer.min_cost(p.space, x_new, p.nodes.X[cand], p.nodes.entry[cand], p._about)
-    elif kernels.ENABLED:    # each node's own S, read in place
+    elif kernels.ENABLED:    # each node's LQR, from its entry's (the same matrix as the node's S)
         est = np.empty(cand.size)
-        kernels.metric_from(x_new, p.nodes.X, p.nodes.S, cand, est)
+        kernels.metric_from(x_new, p.nodes.X, p.space.lqr_cache.closed_loops.S, p.nodes.entry, cand, est)
         est += c_new
     else:
         est = c_new + LQRSpace.cost_to_go_each(x_new, p.nodes.X[cand], p.nodes.S[cand])
