@@ -58,22 +58,19 @@ def test_steer_batch_on_a_scalar_loop_reaches_costs_and_tests_the_inputs_taken()
     steps, reached, cost = np.empty(3, np.int64), np.empty(3, bool), np.empty(3)
     G, within = np.empty((3, 1)), np.empty(3, bool)
     ids = np.zeros(3, np.int64)
-    cap = np.full(3, np.inf)
-    kernels.steer_batch(*loops, ids, D, T, 0.01, 10, np.array([-3.0]), np.array([3.0]), cap, steps, reached, cost, G, within)
+    kernels.steer_batch(*loops, ids, D, T, 0.01, 10, np.array([-3.0]), np.array([3.0]), steps, reached, cost, G, within)
     assert steps.tolist() == [4, 10, 4] and reached.tolist() == [True, False, True]
     assert within.tolist() == [True, False, True]          # NaN inputs are outside the limits
     assert cost[0] == pytest.approx(0.5 * sum(0.25 ** k for k in range(4)), rel=1e-15)
-    kernels.steer_batch(*loops, ids, D, T, 0.01, 10, np.array([-1.5]), np.array([3.0]), cap, steps, reached, cost, G, within)
+    kernels.steer_batch(*loops, ids, D, T, 0.01, 10, np.array([-1.5]), np.array([3.0]), steps, reached, cost, G, within)
     assert within.tolist() == [False, False, False]        # u_0 = -2 < -1.5
-    kernels.steer_batch(*loops, ids, D, T, 0.2, 10, np.array([-0.3]), np.array([3.0]), cap, steps, reached, cost, G, within)
+    kernels.steer_batch(*loops, ids, D, T, 0.2, 10, np.array([-0.3]), np.array([3.0]), steps, reached, cost, G, within)
     assert steps[0] == 2 and not within[0]                 # u_1 = -1 < -0.3 within the 2 steps taken
-    kernels.steer_batch(*loops, ids, D, T, 0.2, 10, np.array([-1.1]), np.array([3.0]), cap, steps, reached, cost, G, within)
+    kernels.steer_batch(*loops, ids, D, T, 0.2, 10, np.array([-1.1]), np.array([3.0]), steps, reached, cost, G, within)
     assert steps[0] == 2 and not within[0]                 # u_0 = -2
-    kernels.steer_batch(*loops, ids, D, T, 0.0624, 10, np.array([-1.1]), np.array([3.0]), cap, steps, reached, cost, G, within)
+    loops[0] = np.array([[[0.5]]])
+    kernels.steer_batch(*loops, ids, D, T, 0.0624, 10, np.array([-1.1]), np.array([3.0]), steps, reached, cost, G, within)
     assert steps[0] == 3
-    cap[:] = 0.5 * 1.2          # 1/2 (1 + 0.25) passes it at the second step: abandoned there, not reached
-    kernels.steer_batch(*loops, ids, D, T, 0.01, 10, np.array([-3.0]), np.array([3.0]), cap, steps, reached, cost, G, within)
-    assert steps[0] == 2 and not reached[0] and cost[0] > cap[0]
 
 
 @needs_numba

@@ -105,14 +105,12 @@ def _inputs_ok(K, dx, low, high):
 
 
 @_jit
-def steer_batch(Acl, S, stage, K, x_op, drift, ids, D, T, tol, N, low, high, cap, steps, reached, cost, G, within):
+def steer_batch(Acl, S, stage, K, x_op, drift, ids, D, T, tol, N, low, high, steps, reached, cost, G, within):
     """m linear closed-loop steers (:mod:`.linear_steer`), row r on entry e = ids[r] of the stacked
     closed loops (:class:`.local_lqr.ClosedLoops`): dx_0 = D[r], g = G[r] = (T[r] - x_op[e]) @
     drift[e], dx_{k+1} = Acl[e] dx_k + g. steps = the first k <= N with dx_k'S dx_k <= tol
     max(dx_0'S dx_0, 2e-12) (else N, not reached); cost = 1/2 sum_{k < steps} dx_k' stage[e] dx_k
-    (stage = Q + K'RK); within = every input K[e] dx_k (k < steps) inside [low, high]. A row whose
-    cost so far exceeds cap[r] is abandoned there (steps = the steps taken, not reached: stage
-    costs are >= 0, so it could only end dearer; callers cap by what a row must beat). The packed
+    (stage = Q + K'RK); within = every input K[e] dx_k (k < steps) inside [low, high]. The packed
     forms' values by the recursion they were built from: a few d x d matrices in cache instead
     of (N+1, p) forms streamed per row."""
     m, d = D.shape
@@ -135,9 +133,6 @@ def steer_batch(Acl, S, stage, K, x_op, drift, ids, D, T, tol, N, low, high, cap
         else:
             for k in range(N):
                 c += _lyapunov(Qe, dx)
-                if 0.5 * c > cap[r]:
-                    n = k + 1
-                    break
                 if bad == N and not _inputs_ok(Ke, dx, low, high):
                     bad = k
                 for i in range(d):

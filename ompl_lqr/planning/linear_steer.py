@@ -83,7 +83,7 @@ class LinearSteer:
         self.steps = np.empty(m, dtype=np.int64)
         self.cost = np.empty(m)
         self.reached = np.empty(m, bool)
-        self._g = np.zeros(dx0.shape)
+        self._g = np.zeros_like(dx0)
         self._within = None
         self._states = self._controls = None
 
@@ -179,13 +179,11 @@ class LinearSteer:
             self._states, self._controls = self._rollout(np.arange(self._T.shape[0]))
 
 
-def steer_linear(space, X0, targets, entries, max_steps: int | None = None, cost_cap=None) -> LinearSteer:
+def steer_linear(space, X0, targets, entries, max_steps: int | None = None) -> LinearSteer:
     """m steers on the linear closed loop about each target's entry (``entries``: one id or (m,)),
     budget ``max_steps`` (default ``steer_steps``): reached at the first k with V_k <=
     reach_tolerance V_0 (end state := target), cost = the stage-cost sum over the steps taken,
-    within_limits = every input of those steps inside the space's limits. ``cost_cap`` (m,): the
-    compiled steer may abandon a row once its cost exceeds the cap (then not reached, its cost
-    above the cap); the numpy path evaluates every row in full."""
+    within_limits = every input of those steps inside the space's limits."""
     X = np.array(X0, float, ndmin=2)
     T = np.asarray(targets, float).reshape(X.shape)
     m = X.shape[0]
@@ -195,7 +193,7 @@ def steer_linear(space, X0, targets, entries, max_steps: int | None = None, cost
         ids = np.full(m, ids) if ids.ndim == 0 else np.broadcast_to(ids, (m,))
     out = LinearSteer(space, T, X - T, ids, N)
     if kernels.ENABLED:
-        _evaluate_compiled(space, out, np.full(m, np.inf) if cost_cap is None else np.asarray(cost_cap, float))
+        _evaluate_compiled(space, out)
         return out
     first = int(ids[0])
     if m > 1 and np.all(ids == first):
@@ -254,7 +252,7 @@ def _evaluate(space, out: LinearSteer, rows, e: int) -> None:
     out.cost[rows] = 0.5 * np.einsum("rp,rp->r", Wp[steps], zz)
 
 
-def _evaluate_compiled(space, out: LinearSteer, cap: np.ndarray) -> None:
+def _evaluate_compiled(space, out: LinearSteer) -> None:
     """steps, reached, cost and within_limits of every row in one :func:`.kernels.steer_batch`
     call, each row on its entry's closed loop (:class:`~.local_lqr.ClosedLoops`)."""
     N = out._N
@@ -263,4 +261,4 @@ def _evaluate_compiled(space, out: LinearSteer, cap: np.ndarray) -> None:
         raise InputError("max_steps", N, f"exceeds the precomputed horizon {horizon - 1}")
     out._within = np.empty(out._ids.shape[0], bool)
     kernels.steer_batch(*space.lqr_cache.closed_loops.arrays(), out._ids, out._dx0, out._T, space.reach_tolerance,
-                        N, space.u_low, space.u_high, cap, out.steps, out.reached, out.cost, out._g, out._within)
+                        N, space.u_low, space.u_high, out.steps, out.reached, out.cost, out._g, out._within)

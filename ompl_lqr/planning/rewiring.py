@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import fixed_time_steer, kernels, linear_steer
+from . import fixed_time_steer, kernels
 from .space import LQRSpace
 
 
@@ -30,13 +30,8 @@ def choose_parent(p, x_new, local, near: np.ndarray, fallback):
     if cand.size == 0:
         return best
     m = cand.size
-    bound = p.nodes.cost[i_near] + best[1]
-    if _capped(p):
-        out = linear_steer.steer_linear(p.space, p.nodes.X[cand], np.repeat(x_new[None], m, 0), local.entry,
-                                        p.space.connect_budget, _cap(bound - p.nodes.cost[cand], bound))
-    else:
-        out = p.space.steer_many(p.nodes.X[cand], np.repeat(x_new[None], m, 0), local, p.space.connect_budget,
-                                 p._about)
+    out = p.space.steer_many(p.nodes.X[cand], np.repeat(x_new[None], m, 0), local, p.space.connect_budget,
+                             p._about)
     ok = out.feasible()
     total = np.where(ok, p.nodes.cost[cand] + out.cost, np.inf)
     order = np.argsort(total)
@@ -73,10 +68,7 @@ def rewire(p, i_new: int, near: np.ndarray) -> int:
     cand = cand[np.argsort(-gain[gain > 0])[: p.max_candidates]]
     m = cand.size
     sp = p.space
-    if _capped(p):
-        out = linear_steer.steer_linear(sp, np.repeat(x_new[None], m, 0), p.nodes.X[cand], p.nodes.entry[cand],
-                                        sp.connect_budget, _cap(p.nodes.cost[cand] - c_new, p.nodes.cost[cand]))
-    elif sp.steer_model != "nonlinear":   # each node's LQR entry is stored in the tree
+    if sp.steer_model != "nonlinear":   # each node's LQR entry is stored in the tree
         out = sp.steer_entries(np.repeat(x_new[None], m, 0), p.nodes.X[cand], p.nodes.entry[cand],
                            sp.connect_budget, p._about)
     else:
@@ -121,14 +113,3 @@ def _off_branch(tree, i: int, cand: np.ndarray) -> np.ndarray:
         return out
     chain = set(tree.path(i))
     return np.fromiter((int(c) not in chain for c in cand), bool, cand.size)
-
-
-def _capped(p) -> bool:
-    """The compiled closed-loop steer, which abandons a row once it cannot beat its cap."""
-    return kernels.ENABLED and p.space.steer_model == "linear"
-
-
-def _cap(need, scale) -> np.ndarray:
-    """What a row's edge cost must stay below to matter (need), widened by a rounding margin: a row
-    is abandoned only when it is clearly dearer, so every decision is the full evaluation's."""
-    return np.asarray(need, float) + 1e-9 * np.abs(scale) + 1e-12
