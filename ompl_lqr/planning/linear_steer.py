@@ -83,7 +83,7 @@ class LinearSteer:
         self.steps = np.empty(m, dtype=np.int64)
         self.cost = np.empty(m)
         self.reached = np.empty(m, bool)
-        self._g = np.zeros_like(dx0)
+        self._g = np.zeros(dx0.shape)
         self._within = None
         self._states = self._controls = None
 
