@@ -80,16 +80,20 @@ def _drift(T, r, x_op, drift, g):
 
 
 @_jit
-def _lyapunov(S, dx):
-    """dx' S dx."""
+def _two_forms(S, Q, dx):
+    """(dx' S dx, dx' Q dx) in one pass over dx."""
     d = dx.shape[0]
     v = 0.0
+    w = 0.0
     for i in range(d):
         t = 0.0
+        u = 0.0
         for j in range(d):
             t += S[i, j] * dx[j]
+            u += Q[i, j] * dx[j]
         v += dx[i] * t
-    return v
+        w += dx[i] * u
+    return v, w
 
 
 @_jit
@@ -122,7 +126,7 @@ def steer_batch(Acl, S, stage, K, x_op, drift, ids, D, T, tol, N, low, high, ste
         A, Se, Qe, Ke = Acl[e], S[e], stage[e], K[e]
         for i in range(d):
             dx[i] = D[r, i]
-        v0 = _lyapunov(Se, dx)
+        v0, stage_k = _two_forms(Se, Qe, dx)
         thr = tol * max(v0, 2e-12)
         n = N
         hit = v0 <= thr
@@ -132,7 +136,7 @@ def steer_batch(Acl, S, stage, K, x_op, drift, ids, D, T, tol, N, low, high, ste
             n = 0
         else:
             for k in range(N):
-                c += _lyapunov(Qe, dx)
+                c += stage_k
                 if bad == N and not _inputs_ok(Ke, dx, low, high):
                     bad = k
                 for i in range(d):
@@ -142,7 +146,8 @@ def steer_batch(Acl, S, stage, K, x_op, drift, ids, D, T, tol, N, low, high, ste
                     nxt[i] = t + G[r, i] if moving else t
                 for i in range(d):
                     dx[i] = nxt[i]
-                if _lyapunov(Se, dx) <= thr:
+                v, stage_k = _two_forms(Se, Qe, dx)     # the reach test now, the stage cost next step
+                if v <= thr:
                     n = k + 1
                     hit = True
                     break
