@@ -30,11 +30,16 @@ def iteration_times(sizes, repeats=200):
         while p.n < n:
             p.iterate()
         t0, c0, i0 = time.perf_counter(), time.process_time(), p.iterations
-        for _ in range(repeats):
-            p.iterate()
+        blocks = []    # 5 blocks of repeats/5: their median shrugs off a pre-emption by another process
+        for _ in range(5):
+            b0 = time.perf_counter()
+            for _ in range(repeats // 5):
+                p.iterate()
+            blocks.append((time.perf_counter() - b0) / (repeats // 5) * 1e3)
         out[n] = (time.perf_counter() - t0) / (p.iterations - i0) * 1e3
         cpu = (time.process_time() - c0) / (p.iterations - i0) * 1e3   # this process only: less load-dependent
-        print(f"nodes {n}: {out[n]:.2f} ms/iteration (cpu {cpu:.2f} ms)", flush=True)
+        print(f"nodes {n}: {out[n]:.2f} ms/iteration (cpu {cpu:.2f} ms; median of 5 blocks {np.median(blocks):.2f} ms)",
+              flush=True)
     return out
 
 
