@@ -1,16 +1,18 @@
 """Compiled (numba) kernels of LQR-RRT*'s per-iteration hot path.
 
-One iteration makes a few dozen small numpy calls (docs/planning.md "Performance"): their fixed
-cost per call, not the arithmetic, bounds the iteration time. These loops fuse them: the LQR
-metric to every node (the per-entry X'SX rows extended and V written in one pass), the k smallest
-values of V, and a linear steer's reach step, cost and input-limit test from its packed forms
-(stopping at the reach step instead of evaluating the whole horizon).
+One iteration made a few hundred small numpy calls (docs/planning.md "Performance"): their fixed
+cost per call, not the arithmetic, bounded the iteration time. These loops fuse them: the LQR
+metric to every node (the per-entry X'SX rows extended and V written in one pass) and to a few
+candidates, the rewire's branch guard, every linear steer of a batch in one call (reach step,
+cost and input-limit test by the closed-loop recursion on the stacked entries of
+:class:`.local_lqr.ClosedLoops`, stopping at the reach step), a steer's trajectory, an edge's
+cost, and the trajectory check against static ellipsoids and boxes.
 
-Each kernel computes what the numpy expression it replaces computes, in the same order of
-operations where that order is the formula's (sums inside a dot product may round differently:
-the results agree to rounding). ``ENABLED`` switches them off (the numpy path then runs; it is
-the reference tests/test_kernels.py compares the kernels and whole planner trees against).
-``cache=True`` keeps the compiled code beside the module, so only the first run compiles.
+Each kernel computes what the numpy code it replaces computes; sums run in another order (and
+may be reassociated: ``FASTMATH``), so values agree to rounding. ``ENABLED`` switches them off
+(``OMPL_LQR_NO_JIT=1``): the numpy path then runs, the reference tests/test_kernels.py compares
+the kernels and whole planner trees against. ``cache=True`` keeps the compiled code beside the
+module (``__pycache__``), so only a machine's first run compiles.
 """
 from __future__ import annotations
 
