@@ -25,6 +25,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import InputError
+from . import kernels
 
 
 @lru_cache(maxsize=None)
@@ -82,7 +83,7 @@ class LinearSteer:
         self.steps = np.empty(m, dtype=np.int64)
         self.cost = np.empty(m)
         self.reached = np.empty(m, bool)
-        self._g = np.zeros_like(dx0)
+        self._g = np.zeros(dx0.shape)
         self._within = None
         self._states = self._controls = None
 
@@ -137,6 +138,10 @@ class LinearSteer:
         for r, i in enumerate(rows):
             ent = sp.entry(int(self._ids[i]))
             g = self._g[i]
+            if kernels.ENABLED:
+                kernels.rollout_row(ent.Phi, ent.G, ent.K, self._dx0[i], g, self._T[i], int(self.steps[i]),
+                                    bool(self.reached[i]), X[r], Uc[r])
+                continue
             dX = ent.Phi[: N + 1] @ self._dx0[i]
             if g.any():
                 dX += ent.G[: N + 1] @ g
@@ -183,8 +188,13 @@ def steer_linear(space, X0, targets, entries, max_steps: int | None = None) -> L
     T = np.asarray(targets, float).reshape(X.shape)
     m = X.shape[0]
     N = space.steer_steps if max_steps is None else int(max_steps)
-    ids = np.broadcast_to(np.asarray(entries, np.int64), (m,))
+    ids = np.asarray(entries, np.int64)
+    if ids.shape != (m,):
+        ids = np.full(m, ids) if ids.ndim == 0 else np.broadcast_to(ids, (m,))
     out = LinearSteer(space, T, X - T, ids, N)
+    if kernels.ENABLED:
+        _evaluate_compiled(space, out)
+        return out
     first = int(ids[0])
     if m > 1 and np.all(ids == first):
         _evaluate(space, out, slice(None), first)
@@ -240,3 +250,15 @@ def _evaluate(space, out: LinearSteer, rows, e: int) -> None:
     steps = np.where(reached, hit.argmax(axis=0), N)
     out.steps[rows], out.reached[rows] = steps, reached
     out.cost[rows] = 0.5 * np.einsum("rp,rp->r", Wp[steps], zz)
+
+
+def _evaluate_compiled(space, out: LinearSteer) -> None:
+    """steps, reached, cost and within_limits of every row in one :func:`.kernels.steer_batch`
+    call, each row on its entry's closed loop (:class:`~.local_lqr.ClosedLoops`)."""
+    N = out._N
+    horizon = space.entry(int(out._ids[0])).Phi.shape[0]   # one horizon for all entries of a cache
+    if horizon <= N:
+        raise InputError("max_steps", N, f"exceeds the precomputed horizon {horizon - 1}")
+    out._within = np.empty(out._ids.shape[0], bool)
+    kernels.steer_batch(*space.lqr_cache.closed_loops.arrays(), out._ids, out._dx0, out._T, space.reach_tolerance,
+                        N, space.u_low, space.u_high, out.steps, out.reached, out.cost, out._g, out._within)

@@ -193,6 +193,7 @@ class LQRRRTstar(ob.Planner):
         else:
             k = self.k_nearest or int(math.ceil(math.e * (1.0 + 1.0 / self.space.nx) * math.log(n + 1)))
             k = min(k, n)
+            # argpartition's order is kept: downstream ties (equal costs) are broken by it
             idx = np.argpartition(V, k - 1)[:k] if k < n else np.arange(n)
         if idx.size > self.max_near:
             idx = idx[np.argpartition(V[idx], self.max_near - 1)[: self.max_near]]

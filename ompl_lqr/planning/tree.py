@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import fixed_time_steer
+from . import fixed_time_steer, kernels
 
 ARRAYS = ("X", "parent", "cost", "S", "K", "entry", "edge_target", "at_goal", "goal_distance", "step")
 
@@ -85,6 +85,9 @@ class Tree:
             self.cost[k] += delta
             self.step[k] += shift
             stack.extend(self.children[k])
+        # j's cost exactly (c + (x - c) need not round to x): a later steer along the same edge
+        # then ties with it exactly, whatever the rounding of the steer's arithmetic
+        self.cost[j] = cost
 
     def time(self, i):
         """Arrival time(s) [s] of node(s) ``i``: t0 + dt x step."""
@@ -107,10 +110,14 @@ class Tree:
             if q is not None:
                 q2[:done] = q[:done]
             q = q2
-        if done < n:
-            q[done:n] = np.einsum("ni,ni->n", self.X[done:n] @ local.S, self.X[done:n])
         self._metric_rows[local.entry] = (q, n)
         x = np.asarray(x, float)
+        if kernels.ENABLED:   # the same expression in one compiled pass (:func:`.kernels.metric_rows`)
+            V = np.empty(n)
+            kernels.metric_rows(self.X, local.S, q, done, n, x, V)
+            return V
+        if done < n:
+            q[done:n] = np.einsum("ni,ni->n", self.X[done:n] @ local.S, self.X[done:n])
         b = local.S @ x
         return 0.5 * q[:n] - self.X[:n] @ b + 0.5 * (x @ b)
 
