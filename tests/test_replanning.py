@@ -14,6 +14,7 @@ from ompl_lqr.control.simulator import simulate
 from ompl_lqr.errors import PlanningError
 from ompl_lqr.mission.events import EventSchedule, EventSpec, apply_event
 from ompl_lqr.mission.legs import PlannedLeg, TrackedLeg
+from ompl_lqr.mission.acceptance import flown_clearance
 from ompl_lqr.mission.replanning import LegFlight, cut, join_logs, reference_free, splice
 from ompl_lqr.mission.scenario import Scenario
 from ompl_lqr.scene import EllipsoidSet, KeepOuts
@@ -256,3 +257,23 @@ def test_an_event_in_the_way_of_the_arm_alone_blocks_the_reference(astrobee):
     flight = fly(stand, astrobee, ref)
     record = flight.replans[0]
     assert record["reference_free"] is False and record["replanned"] and len(stand.calls) == 1
+
+
+def test_an_event_inside_a_failed_attempts_budget_counts_in_the_clearance_check_from_its_time(astrobee):
+    """Debris blocks the route at t = 2 s; the first attempt fails, so the robot flies the old
+    reference until 3 s. A second keep-out appears at 2.5 s on that stretch (where the base is at
+    2.8 s): the controller learns of it only after the attempt, but the leg's clearance check sees
+    it from 2.5 s on (a piece from 2.5 s with it, which the flight touches), and not before."""
+    ref = line(astrobee, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    at_28 = ref.state_at(2.8)[:3].tolist()
+    events = debris([0.6, 0.0, 0.0]) + [{"at": 2.5, "kind": "appear",
+                                         "keepout": {"name": "late", "center": at_28, "semi_axes": [0.02] * 3}}]
+    stand = Stand(astrobee, events, fail=1)
+    flight = fly(stand, astrobee, ref)
+    with_late = [(piece, k) for piece, k in flight.pieces if "late" in k.names]
+    first = min(with_late, key=lambda pk: pk[0].t[0])
+    assert first[0].t[0] == pytest.approx(2.5) and first[0].t[-1] == pytest.approx(3.0)
+    assert min(flown_clearance(piece, k).minimum for piece, k in with_late) < 0.0
+    for piece, k in flight.pieces:
+        if piece.t[-1] <= 2.5 + 1e-9:
+            assert "late" not in k.names

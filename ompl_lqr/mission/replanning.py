@@ -16,7 +16,9 @@ flight goes on (the MPCs get the new keep-outs). If not, the robot replans while
 A failed attempt has used its budget: the robot has flown on meanwhile, and the next attempt plans
 from ``te + B`` with twice the budget and iterations. After ``retries`` the robot stops (holds
 where it is for ``hover_time``) and plans from the state predicted at the end of the hover with the
-leg's own planning budget; that is reported as ``fallback: hover``. Each event gives one record
+leg's own planning budget; that is reported as ``fallback: hover``. An event that comes during an
+attempt's budget is handled (checked, replanned for) after that attempt; the leg's clearance check
+counts its keep-out from its own time on (:meth:`LegFlight._checked_pieces`). Each event gives one record
 (:func:`fly_leg` ``replans``): time, whether the old reference was still free, the attempts
 (predicted start, budget in seconds and iterations, planner wall time, success).
 """
@@ -33,7 +35,7 @@ from ..scene.clearance import polyline_clearance
 from ..scene.moving import hold_values, split_moving
 from ..trajectory import Trajectory
 from .acceptance import flown_clearance
-from .events import shifted
+from .events import apply_event, shifted
 from .legs import TrackedLeg, tracking_stats
 
 
@@ -152,9 +154,22 @@ class LegFlight:
                           faults=self.faults, until=until, u0=self.u)
         self.logs.append(tracked.log)
         self.stats.append(tracked.stats)
-        self.pieces.append((tracked.flown, local))
+        self.pieces.extend(self._checked_pieces(tracked.flown, keep, t, until))
         self.u = tracked.log.u[-1].copy() if tracked.log.steps else self.u
         return tracked.flown.x[-1].copy()
+
+    def _checked_pieces(self, flown: Trajectory, keep, t: float, until: float) -> list:
+        """(part of ``flown``, leg-clock keep-outs) pairs for the flown leg's clearance check. An event
+        that comes while this piece flies (inside a replanning attempt's budget: the controller
+        learns of it after the attempt) counts from its own time on, not from the attempt's end."""
+        pieces, start = [], t
+        for i, ev, at in self.mission.events.due(self.t0 + until - 1e-9):
+            te = max(at - self.t0, start)
+            if te > start + 1e-9:
+                pieces.append((window(flown, start, te), shifted(keep, -self.t0)))
+            keep, start = apply_event(keep, ev, at, i), te
+        pieces.append((window(flown, start, until), shifted(keep, -self.t0)))
+        return pieces
 
     def _predict(self, ref: Trajectory, x, keep, t: float, until: float) -> np.ndarray:
         """The state at ``until`` flying ``ref`` on the controller's model (what the robot can know)."""
@@ -213,6 +228,12 @@ def cut(ref: Trajectory, t: float) -> Trajectory:
     x_rows = np.vstack([ref.state_at(t), ref.x[later]])
     u_rows = np.vstack([ref.input_at(t), ref.u[later]])
     return Trajectory(t_rows, x_rows, u_rows, dict(ref.meta))
+
+
+def window(traj: Trajectory, a: float, b: float) -> Trajectory:
+    """The samples of ``traj`` with a <= t <= b (both ends kept: neighbouring windows share them)."""
+    keep = (traj.t >= a - 1e-9) & (traj.t <= b + 1e-9)
+    return Trajectory(traj.t[keep], traj.x[keep], traj.u[keep], dict(traj.meta))
 
 
 def splice(old: Trajectory, new: Trajectory, t: float) -> Trajectory:
