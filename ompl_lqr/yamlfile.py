@@ -111,6 +111,23 @@ def _yaml_problem(exc: yaml.YAMLError) -> str:
     return f"{problem}{where}"
 
 
+def roundtrip(doc):
+    """``doc`` as YAML writes and reads it back (tuples become lists, and so on)."""
+    return yaml.safe_load(yaml.safe_dump(doc, sort_keys=False))
+
+
+def as_schema_reads(doc, load):
+    """A stored document as today's schema reads it: ``load(doc).to_dict()``, YAML round-tripped, so
+    that a field added since with its default is no change (a changed value still is). A document
+    the schema refuses (or not a mapping) comes back marked, unequal to any document it accepts."""
+    if not isinstance(doc, dict):
+        return {"not a mapping": doc}
+    try:
+        return roundtrip(load(doc).to_dict())
+    except InputError:
+        return {"refused by today's schema": doc}
+
+
 def validation_error(exc, source: str) -> SceneError:
     """The first pydantic ValidationError entry as a SceneError: dotted field path, value, message."""
     errors = exc.errors()

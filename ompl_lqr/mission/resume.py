@@ -22,8 +22,9 @@ import numpy as np
 import yaml
 
 from ..atomic import atomic_path
-from ..errors import InputError, OmplLqrError
+from ..errors import InputError
 from ..trajectory import Trajectory
+from ..yamlfile import as_schema_reads, roundtrip
 from .report import TRAJECTORY_KINDS
 
 
@@ -82,22 +83,12 @@ def _check_same_mission(out: Path, scenario, seed: int, previous: dict) -> None:
     except (OSError, yaml.YAMLError):
         raise InputError("--resume", str(out), "the earlier run left no readable scenario.yaml; "
                          "rerun without --resume to start clean") from None
-    if _through_schema(earlier, type(scenario)) != scenario.to_dict():
+    read = as_schema_reads(earlier, lambda doc: type(scenario).from_dict(doc, source="the earlier run's scenario.yaml"))
+    if read != roundtrip(scenario.to_dict()):
         raise InputError("--resume", str(out), "the earlier run flew another scenario (scenario.yaml differs); "
                          "rerun without --resume to start clean, or give the same scenario and options")
     if previous.get("seed") is not None and int(previous["seed"]) != int(seed):
         raise InputError("--resume", str(out), f"the earlier run used --seed {previous['seed']}, not {seed}")
-
-
-def _through_schema(doc, scenario_type):
-    """The stored scenario as today's schema reads it (a field added since, at its default, is no
-    change; a changed value still is); as stored when today's schema refuses it."""
-    if not isinstance(doc, dict):
-        return doc
-    try:
-        return scenario_type.from_dict(doc, source="the earlier run's scenario.yaml").to_dict()
-    except OmplLqrError:
-        return doc
 
 
 def _finished_prefix(out: Path, legs: list, n_parts: int) -> list[dict]:

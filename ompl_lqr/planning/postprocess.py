@@ -206,8 +206,8 @@ def postprocess(problem, states, *, rng: np.random.Generator,
                                         _fallbacks(problem, states, trajectory, tracker, ropts, options, rng, x0))
     unrefined = None
     if options.refine:
-        unrefined = flown_costs(space, rt)["lqr_cost"] if _flown_ok(rt, keepouts) else float("inf")
-        rt, route = _refined(problem, rt, route, tried, tracker, ropts, options.refinement, x0)
+        unrefined = _score(problem, rt)
+        rt, route = _refined(problem, rt, route, unrefined, tried, tracker, ropts, options.refinement, x0)
     seconds = time.perf_counter() - t0
     traj = rt.trajectory
     traj.meta.update({"planned_states": space.planned.tolist(), "smoother": sm.method})
@@ -246,9 +246,7 @@ def _apply_rule(problem, first, tried: list, fallbacks):
     the un-smoothed path (tried before the followed trajectory) only while nothing is free. Nothing free: the first flight
     (reported as a collision)."""
     keepouts = problem.checker.keepouts
-    def score(rt):
-        return flown_costs(problem.space, rt)["lqr_cost"] if _flown_ok(rt, keepouts) else float("inf")
-    best, best_cost = first, score(first[2])
+    best, best_cost = first, _score(problem, first[2])
     moving = keepouts is not None and is_moving(keepouts)
     for name, fly in fallbacks:
         compared = name == "trajectory" or (moving and name == "timed")
@@ -256,28 +254,31 @@ def _apply_rule(problem, first, tried: list, fallbacks):
             continue
         sm, rt = fly()
         tried.append(name)
-        cost = score(rt)
+        cost = _score(problem, rt)
         if cost < best_cost:
             best, best_cost = (name, sm, rt), cost
     name, sm, rt = best
     return sm, rt, name
 
 
-def _refined(problem, rt: RetimingResult, route: str, tried: list, tracker, ropts, options: RefineOptions, x0):
-    """The kept flight, or its LQ refinement (:mod:`.refine`) flown the same way when that flight is
-    collision-free, holds at the goal and costs less (route ``refined``)."""
-    keepouts = problem.checker.keepouts
-    if not _flown_ok(rt, keepouts):
+def _refined(problem, rt: RetimingResult, route: str, cost: float, tried: list, tracker, ropts,
+             options: RefineOptions, x0):
+    """The kept flight (of ``cost``: :func:`_score`), or its LQ refinement (:mod:`.refine`) flown the
+    same way when the kept flight is free and the refinement free and cheaper (route ``refined``)."""
+    if not np.isfinite(cost):
         return rt, route
     tried.append("refined")
     reference = refine(problem, rt.trajectory, options)
     if reference is None:
         return rt, route
-    flown = track_reference(tracker, reference, ropts, keepouts=keepouts, x0=x0)
-    cost = lambda r: flown_costs(problem.space, r)["lqr_cost"]
-    if _flown_ok(flown, keepouts) and cost(flown) < cost(rt):
-        return flown, "refined"
-    return rt, route
+    flown = track_reference(tracker, reference, ropts, keepouts=problem.checker.keepouts, x0=x0)
+    return (flown, "refined") if _score(problem, flown) < cost else (rt, route)
+
+
+def _score(problem, rt: RetimingResult) -> float:
+    """A flight's LQR cost when it reaches the goal clear of the keep-outs and can hold there; inf
+    otherwise (the rule's ranking)."""
+    return flown_costs(problem.space, rt)["lqr_cost"] if _flown_ok(rt, problem.checker.keepouts) else float("inf")
 
 
 def _flown_ok(rt: RetimingResult, keepouts) -> bool:

@@ -105,22 +105,22 @@ class _LQProblem:
         self.fixed = (sps.vstack([dyn, box], format="csc"),
                       np.concatenate([eq, np.tile(lo_x, N + 1), np.tile(sp.u_low, N)]),
                       np.concatenate([eq, np.tile(hi_x, N + 1), np.tile(sp.u_high, N)]))
+        pos_cols = (np.arange(N + 1)[:, None] * d + np.arange(3)[None]).ravel()
+        self.trust_rows = sps.csc_matrix((np.ones(pos_cols.size), (np.arange(pos_cols.size), pos_cols)),
+                                         shape=(pos_cols.size, self.n_z))
 
     def solve(self, planes, warm: np.ndarray, trust: float):
         """One convex step: ``planes`` (rows k, normals n, offsets b: n'p_k >= b), positions within
         ``trust`` of ``warm`` (N+1, 3). Returns (e (N+1, d), u (N, m), cost) or None."""
         A0, lo0, hi0 = self.fixed
         N, d = self.N, self.d
-        pos_cols = (np.arange(N + 1)[:, None] * d + np.arange(3)[None]).ravel()
-        trust_rows = sps.csc_matrix((np.ones(pos_cols.size), (np.arange(pos_cols.size), pos_cols)),
-                                    shape=(pos_cols.size, self.n_z))
         w = (warm - self.goal[:3]).ravel()
         rows, normals, offsets = planes
         cols = rows[:, None] * d + np.arange(3)[None]
         plane_rows = sps.csc_matrix((normals.ravel(), (np.repeat(np.arange(len(rows)), 3), cols.ravel())),
                                     shape=(len(rows), self.n_z))
         shift = normals @ self.goal[:3]                # n'(e + g) >= b  <=>  n'e >= b - n'g
-        A = sps.vstack([A0, trust_rows, plane_rows], format="csc")
+        A = sps.vstack([A0, self.trust_rows, plane_rows], format="csc")
         lo = np.concatenate([lo0, w - trust, offsets - shift])
         hi = np.concatenate([hi0, w + trust, np.full(len(rows), np.inf)])
         solver = osqp.OSQP()
@@ -136,32 +136,27 @@ class _LQProblem:
 def _planes(keepouts, points: np.ndarray, times: np.ndarray, options: RefineOptions):
     """(rows, normals (K, 3), offsets (K,)): a half-space n'p >= b per (sample, nearby keep-out)
     (module doc), from sample 1 on (the start is fixed)."""
-    rows, normals, offsets = [], [], []
+    rows, normals, offsets = [np.zeros(0, int)], [np.zeros((0, 3))], [np.zeros(0)]
     ells = keepouts.ellipsoids
     if len(ells):
         centres = ells.centers_at(times, len(times))                 # (N+1, M, 3)
         dvec = points[:, None, :] - centres
         q = np.einsum("nmi,mij,nmj->nm", dvec, ells.P, dvec)
         clearance = (np.sqrt(q) - 1.0) * ells.semi_axes[None, :, 0]
-        for k, j in zip(*np.nonzero(clearance < options.near)):
-            if k == 0:
-                continue
-            g = ells.P[j] @ dvec[k, j]
-            norm = np.linalg.norm(g)
-            n = g / norm
-            rows.append(k)
-            normals.append(n)
-            offsets.append(n @ centres[k, j] + np.sqrt(q[k, j]) / norm + options.margin)
+        k, j = np.nonzero(clearance[1:] < options.near)
+        k += 1
+        g = np.einsum("kij,kj->ki", ells.P[j], dvec[k, j])       # the gradient's direction at the iterate
+        norm = np.linalg.norm(g, axis=1)
+        n = g / norm[:, None]
+        rows.append(k)
+        normals.append(n)
+        offsets.append(np.einsum("ki,ki->k", n, centres[k, j]) + np.sqrt(q[k, j]) / norm + options.margin)
     radius = keepouts.inflation.robot_radius
     for obstacle in keepouts.meshes.obstacles:
         n_all, b_all = obstacle.separating_planes(points)
         gap = np.einsum("ij,ij->i", n_all, points) - b_all - radius
-        for k in np.nonzero(gap < options.near)[0]:
-            if k == 0:
-                continue
-            rows.append(k)
-            normals.append(n_all[k])
-            offsets.append(b_all[k] + radius + options.margin)
-    if not rows:
-        return np.zeros(0, int), np.zeros((0, 3)), np.zeros(0)
-    return np.asarray(rows), np.asarray(normals), np.asarray(offsets)
+        k = np.nonzero(gap[1:] < options.near)[0] + 1
+        rows.append(k)
+        normals.append(n_all[k])
+        offsets.append(b_all[k] + radius + options.margin)
+    return np.concatenate(rows), np.concatenate(normals), np.concatenate(offsets)

@@ -18,7 +18,7 @@ import yaml
 
 from ..atomic import write_json, write_text
 from ..errors import InputError
-from ..yamlfile import read_mapping
+from ..yamlfile import as_schema_reads, read_mapping, roundtrip
 from . import results as rs
 from .design import Design, Run
 from .metrics import metric_names
@@ -141,7 +141,7 @@ def _claim(out: Path, spec: SweepSpec, base: dict, resume: bool) -> None:
     if had:
         for name, mine in (("spec.yaml", spec_doc), ("base.yaml", base)):
             stored = read_mapping(out / name, "--resume", name) if (out / name).is_file() else None
-            if _normalised(name, spec.kind, stored) != _normalised(name, spec.kind, _roundtrip(mine)):
+            if _normalised(name, spec.kind, stored) != _normalised(name, spec.kind, roundtrip(mine)):
                 raise InputError("--resume", str(out / name), "the spec or its base document changed since "
                                  "the sweep started: run the new spec in another --out")
     from .report import software_versions
@@ -152,24 +152,17 @@ def _claim(out: Path, spec: SweepSpec, base: dict, resume: bool) -> None:
 
 
 def _normalised(name: str, kind: str, doc: dict | None):
-    """``doc`` read through today's schema, so that a field added since the sweep started (with
-    its default) does not count as a change; a document today's schema refuses is a change."""
+    """``doc`` read through today's schema (:func:`~ompl_lqr.yamlfile.as_schema_reads`): a field
+    added since the sweep started, with its default, is no change."""
     if doc is None:
         return None
-    try:
-        if name == "spec.yaml":
-            return _roundtrip(SweepSpec.from_dict(doc, name).to_dict())
-        if kind == "mission":
-            from ..mission.scenario import Scenario
+    if name == "spec.yaml":
+        return as_schema_reads(doc, lambda d: SweepSpec.from_dict(d, name))
+    if kind == "mission":
+        from ..mission.scenario import Scenario
 
-            return _roundtrip(Scenario.from_dict(doc, name).to_dict())
-    except InputError:
-        return {"unreadable": doc}
+        return as_schema_reads(doc, lambda d: Scenario.from_dict(d, name))
     return doc
-
-
-def _roundtrip(doc: dict) -> dict:
-    return yaml.safe_load(yaml.safe_dump(doc, sort_keys=False))
 
 
 def _rate(counts: Counter) -> str:

@@ -86,21 +86,17 @@ def _replan_mark(record: dict) -> dict:
             "xyz": attempts[0]["predicted_start"] if attempts else None}
 
 
-def _event_centers(ells, t) -> np.ndarray:
-    return ells.centers_at(t, len(t)) if ells.has_motion else np.broadcast_to(ells.centers, (len(t), len(ells), 3))
-
-
 def _drifted_parts(centers: np.ndarray, status, keepouts, t) -> np.ndarray:
     """Placed parts that an event set drifting (``part_<i>`` among the event keep-outs) drawn where
     the drift has taken them, frame by frame."""
     if keepouts is None or not len(keepouts[0]):
         return centers
     ells = keepouts[0]
-    moved = _event_centers(ells, t)
+    moved = ells.centers_at(t, len(t))
     placed = np.asarray(status, dtype=int).reshape(len(t), -1) == STATUS_CODES["placed"]
     for k, name in enumerate(ells.names):
-        if name.startswith("part_") and int(name.split("_")[1]) < centers.shape[1]:
-            i = int(name.split("_")[1])
+        if name.startswith("part_"):
+            i = int(name.removeprefix("part_"))
             centers[placed[:, i], i] = moved[placed[:, i], k]
     return centers
 
@@ -110,7 +106,7 @@ def _event_keepouts(keepouts, t) -> list[dict]:
     if keepouts is None or not len(keepouts[0]):
         return []
     ells, since = keepouts
-    centers = _event_centers(ells, t)
+    centers = ells.centers_at(t, len(t))
     return [{"name": name, "since": float(since[k]), "semi_axes": (1.0 / np.sqrt(np.diag(ells.P[k]))).tolist(),
              "centers": _round(centers[:, k])} for k, name in enumerate(ells.names) if not name.startswith("part_")]
 
