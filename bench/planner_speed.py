@@ -1,6 +1,8 @@
-"""LQR-RRT* speed on printer_to_site (Astrobee base, 12 planned states).
+"""LQR-RRT* speed on printer_to_site (Astrobee base, 12 planned states; ``--scene NAME`` another
+shipped scene, ``--scene family:seed`` a generated one, scene/families.py).
 
     python bench/planner_speed.py iter 1000 3000 10000   # ms/iteration at those tree sizes
+    python bench/planner_speed.py iter 1000 10000 --scene clutter:101
     python bench/planner_speed.py first 20 10            # first-solution time over 20 seeds, 10 s cap
     python bench/planner_speed.py cost 10 10             # re-timed LQR cost after 10 s: ours vs og.RRTstar (2 objectives)
 """
@@ -16,8 +18,16 @@ from ompl_lqr.scene import Scene
 ou.setLogLevel(ou.LOG_NONE)
 
 
+SCENE = "printer_to_site"
+
+
 def problem():
-    return PlanningProblem.from_scene(Scene.load("printer_to_site"))
+    if ":" in SCENE:
+        from ompl_lqr.scene.families import make_scene
+
+        family, seed = SCENE.split(":")
+        return PlanningProblem.from_scene(make_scene(family, int(seed)))
+    return PlanningProblem.from_scene(Scene.load(SCENE))
 
 
 def iteration_times(sizes, repeats=200):
@@ -90,7 +100,12 @@ def costs(seeds, budget):
 
 
 if __name__ == "__main__":
-    what, args = sys.argv[1], [float(a) for a in sys.argv[2:]]
+    argv = sys.argv[1:]
+    if "--scene" in argv:
+        at = argv.index("--scene")
+        SCENE = argv[at + 1]
+        del argv[at:at + 2]
+    what, args = argv[0], [float(a) for a in argv[1:]]
     if what == "iter":
         iteration_times([int(a) for a in args] or [1000, 3000, 10000])
     elif what == "first":
