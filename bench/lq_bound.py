@@ -47,8 +47,8 @@ def lq_bound(problem, h: float = H, steps: int = STEPS) -> float:
     high = np.concatenate([eq, np.tile(sp.high[rates] - problem.goal[rates], N + 1), np.tile(sp.u_high, N)])
     solver = osqp.OSQP()
     solver.setup(P, np.zeros(P.shape[0]), sps.vstack([dyn, rate_rows, input_rows], format="csc"), low, high,
-                 verbose=False, eps_abs=1e-7, eps_rel=1e-7, max_iter=200_000, polish=True)
-    res = solver.solve()
+                 verbose=False, eps_abs=1e-7, eps_rel=1e-7, max_iter=200_000, polishing=True)
+    res = solver.solve(raise_error=False)
     if res.info.status not in ("solved", "solved inaccurate"):
         raise RuntimeError(f"OSQP: {res.info.status}")
     return float(res.info.obj_val)

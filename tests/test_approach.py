@@ -94,3 +94,28 @@ def test_entries_round_trip_and_survive_overrides(doc):
     pyramid = Scenario.load()
     assert pyramid.approach_pitches().tolist() == [0.0] * 10
     assert pyramid.with_overrides(parts=2).to_dict()["structure"]["parts"] == pyramid.targets()[:2].tolist()
+
+
+def test_the_pose_is_one_the_controllers_can_reach(doc, so3_robot):
+    """The MPCs hold the printer cube as its enclosing ellipsoid. A part beside the printer whose
+    nearest yaw would put the base inside that ellipsoid (value -0.19 before the check: the robot
+    stopped ~5 cm short and released the part off target) gets another yaw, still clear for the
+    planners and outside the controllers' ellipsoid."""
+    moved = copy.deepcopy(doc)
+    moved["structure"]["parts"][1] = [0.6, 0.9, 0.0]
+    sc = Scenario.from_dict(moved)
+    task = sc.tasks(so3_robot)[1]
+    base = task.place_state[so3_robot.layout.position]
+    assert sc.initial_keepouts().as_ellipsoids().values(base[None]).min() >= 0.0
+    assert sc.initial_keepouts(margin=sc.planning_margin).clearance(base) > 0.0
+    np.testing.assert_allclose(so3_robot.end_effector_position(task.place_state), task.target, atol=1e-9)
+
+
+def test_a_part_only_reachable_inside_the_controllers_keepout_is_refused(doc, so3_robot):
+    """Next to the printer's face every planner-clear yaw is inside the enclosing ellipsoid: a typed
+    error naming the part, not a mission that places it centimetres off."""
+    moved = copy.deepcopy(doc)
+    moved["structure"]["parts"][1] = [0.45, 0.5, 0.0]
+    with pytest.raises(SceneError) as err:
+        Scenario.from_dict(moved).tasks(so3_robot)
+    assert err.value.field == "structure.parts[1]" and "enclosing ellipsoid" in str(err.value)

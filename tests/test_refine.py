@@ -122,3 +122,43 @@ def test_refine_needs_the_base_problem(astrobee):
     with pytest.raises(InputError) as err:
         refine(pr, straight_flight(pr, 10.0))
     assert err.value.field == "problem"
+
+
+def test_a_warm_start_through_a_keep_outs_centre_still_refines(astrobee):
+    """A warm route through an ellipsoid's centre (a straight line through a symmetric scene): the
+    sample on the centre has no ray to the surface; its plane is still a finite tangent plane with
+    the keep-out behind it (it used to be NaN, and OSQP stopped with a KKT factorisation error);
+    the refinement ends without an exception."""
+    rock = {"name": "rock", "center": [1.0, 0.15, 0.0], "semi_axes": [0.2, 0.2, 0.2]}
+    pr = PlanningProblem.from_scene(Scene.from_dict(scene_doc([rock])), astrobee)
+    keep = pr.checker.keepouts
+    points = np.array([[0.0, 0.0, 0.0], [1.0, 0.15, 0.0], [2.0, 0.3, 0.0]])
+    rows, normals, offsets = _planes(keep, points, np.zeros(3), RefineOptions())
+    assert np.isfinite(normals).all() and np.isfinite(offsets).all() and 1 in rows
+    c, P = keep.ellipsoids.centers[0], keep.ellipsoids.P[0]
+    for n, b in zip(normals, offsets):
+        assert n @ c + np.sqrt(n @ np.linalg.solve(P, n)) <= b + 1e-9   # the surface is behind the plane
+    flight = straight_flight(pr, 20.0)                          # its sample 20 is on the centre
+    np.testing.assert_allclose(flight.x[20, :3], keep.ellipsoids.centers[0], atol=1e-12)
+    ref = refine(pr, flight)            # no OSQP exception: a refinement, or None (no convex step solved)
+    assert ref is None or np.all(keep.ellipsoids.min_value(ref.x[1:, :3], ref.t[1:]) > 0.0)
+
+
+def test_route_optimum_starts_follow_their_via_points(astrobee):
+    """bench/route_optimum.py's warm routes: start -> via -> goal at its pace, the direct line first,
+    one via per grid point inside the workspace; its optima clusters are 1 % apart."""
+    sys.path.insert(0, str(BENCH))
+    from route_optimum import SPEED, _distinct, via_points, warm_flight
+
+    pr = PlanningProblem.from_scene(Scene.from_dict(scene_doc()), astrobee)
+    vias = via_points(pr, (2, 3, 1))
+    assert vias[0] is None and len(vias) == 1 + 6
+    assert all(np.all(v >= pr.space.low[:3]) and np.all(v <= pr.space.high[:3]) for v in vias[1:])
+    via = np.array([1.0, 1.0, 0.5])
+    flight = warm_flight(pr, via)
+    pos = pr.space.project(flight.x)[:, :3]
+    np.testing.assert_allclose(pos[0], pr.start[:3], atol=1e-12)
+    np.testing.assert_allclose(pos[-1], pr.goal[:3], atol=1e-12)
+    t_via = np.linalg.norm(via - pr.start[:3]) / SPEED + pr.start_time
+    np.testing.assert_allclose(flight.state_at(t_via)[:3], via, atol=0.02)   # the samples bracket the knot
+    assert _distinct([10.0, 10.05, 10.2, 11.0]) == [10.0, 10.2, 11.0]

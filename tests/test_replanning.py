@@ -95,10 +95,11 @@ class Stand:
         doc["replanning"] = {"budget": 1.0, "iterations": 50, "retries": 1, "hover_time": 2.0}
         self.scenario = Scenario.from_dict(doc, "test")
         self.robot = self.plant = robot
-        self.seed, self.fail, self.calls = 1, fail, []
+        self.seed, self.fail, self.calls, self.tracked = 1, fail, [], []
         self.events = EventSchedule(self.scenario.events, self.scenario.controller.dt)
 
     def track(self, robot, reference, x0, keepouts, settings, *, plant=None, until=None, **_):
+        self.tracked.append((float(reference.t[0]), float(until), list(keepouts.names)))   # what the controller knew
         log = simulate(plant, FeedForward(), reference, x0, duration=until - reference.t[0])
         return TrackedLeg(log.to_trajectory(), {}, log)
 
@@ -262,8 +263,8 @@ def test_an_event_in_the_way_of_the_arm_alone_blocks_the_reference(astrobee):
 def test_an_event_inside_a_failed_attempts_budget_counts_in_the_clearance_check_from_its_time(astrobee):
     """Debris blocks the route at t = 2 s; the first attempt fails, so the robot flies the old
     reference until 3 s. A second keep-out appears at 2.5 s on that stretch (where the base is at
-    2.8 s): the controller learns of it only after the attempt, but the leg's clearance check sees
-    it from 2.5 s on (a piece from 2.5 s with it, which the flight touches), and not before."""
+    2.8 s): the controller is given it at 2.5 s (the flight is split there), and the leg's clearance
+    check sees it from 2.5 s on (a piece from 2.5 s with it, which the flight touches), not before."""
     ref = line(astrobee, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
     at_28 = ref.state_at(2.8)[:3].tolist()
     events = debris([0.6, 0.0, 0.0]) + [{"at": 2.5, "kind": "appear",
@@ -277,3 +278,6 @@ def test_an_event_inside_a_failed_attempts_budget_counts_in_the_clearance_check_
     for piece, k in flight.pieces:
         if piece.t[-1] <= 2.5 + 1e-9:
             assert "late" not in k.names
+    knew = [(start, end) for start, end, names in stand.tracked if "late" in names]
+    assert min(start for start, _ in knew) == pytest.approx(2.5)     # not only from the attempt's end (3 s)
+    assert all("late" not in names for start, end, names in stand.tracked if end <= 2.5 + 1e-9)

@@ -38,8 +38,8 @@ log = logging.getLogger(__name__)
 
 MAX_MEM_MB = 4096.0   # ot.Request maxMem: past it the Benchmark stops every further run at once
 UPDATE_PERIOD = 0.05  # s, ot.Request timeBetweenUpdates (progress sampling)
-DEFAULT_PLANNERS = ("lqr_rrtstar", "rrtstar", "rrtstar_lqr", "informed_rrtstar", "bitstar", "rrtconnect",
-                    "oc_rrt", "oc_est", "oc_kpiece1")
+DEFAULT_PLANNERS = ("lqr_rrtstar", "lqr_rrtstar_guided", "rrtstar", "rrtstar_lqr", "informed_rrtstar", "bitstar",
+                    "rrtconnect", "oc_rrt", "oc_est", "oc_kpiece1")
 CONTROL = "control"   # the group of OMPL control planners (their own SimpleSetup)
 
 

@@ -40,7 +40,7 @@ from ..lqr import dlqr
 from ..validation import as_array
 from .base import Controller, StepInfo, register_controller, tracking_problem
 from .nmpc_solvers import (AlpaqaPlugin, BackendUnavailable, Fatrop, Ipopt, Panoc, Rti, RtiSqpmethod,
-                           SolverSettings, SqpHpipm, make_backend)
+                           SolverSettings, SqpHpipm, iteration_count, make_backend)
 from .ocp import Nlp, OcpSpec, multiple_shooting, padded_centers, padded_shapes, single_shooting
 from .reference import check_timed, full_state_reference, sample_on_grid
 from .step_function import PredictionModel, library_name
@@ -59,13 +59,6 @@ VARIANTS = {
     "nmpc-ms-fatrop": ("ms", Fatrop),
 }
 FORMULATIONS = {"ss": single_shooting, "ms": multiple_shooting}
-
-
-def _iterations(stats: dict) -> int:
-    for key in ("iter_count", "n_call_nlp_grad_psi"):
-        if key in stats:
-            return int(stats[key])
-    return 0
 
 
 # ---------------------------------------------------------------------------- the controller
@@ -295,12 +288,12 @@ class NonlinearMPC(Controller):
             res, error = None, str(exc).strip().splitlines()[-1]
         elapsed = time.perf_counter() - start
         stats = self.S.stats()
-        info = StepInfo(solve_time=elapsed, iterations=_iterations(stats))
+        info = StepInfo(solve_time=elapsed, iterations=iteration_count(stats))
         status_text = str(stats.get("return_status", stats.get("unified_return_status", "")))
         w = None if res is None else np.asarray(res["x"]).ravel()
         if w is not None and np.all(np.isfinite(w)):
             g = np.asarray(res["g"]).ravel()
-            violation = _violation(w, g, nlp)
+            violation = nlp.violation(w, g)
             keep = g[nlp.keepout_rows.ravel()] - 1.0
             info.constraints = {"violation": violation,
                                 "min_keepout": float(keep.min()) if keep.size else float("inf")}
@@ -399,11 +392,6 @@ class NonlinearMPC(Controller):
         if info.status != "ok":
             raise InputError("solve", info.status, f"the solver did not converge ({info.message})")
         return self.plan.copy()
-
-
-def _violation(w, g, nlp: Nlp) -> float:
-    return float(max(0.0, np.max(nlp.lbg - g, initial=0.0), np.max(g - nlp.ubg, initial=0.0),
-                     np.max(nlp.lbx - w, initial=0.0), np.max(w - nlp.ubx, initial=0.0)))
 
 
 def _factory(name):

@@ -277,6 +277,15 @@ class Panoc(SolverBackend):
 SOLVERS = {cls.name: cls for cls in (Panoc, AlpaqaPlugin, Ipopt, SqpHpipm, Rti, RtiSqpmethod, Fatrop)}
 
 
+def iteration_count(stats: dict) -> int:
+    """The solver's iteration count from its stats (IPOPT / sqpmethod: iter_count; alpaqa: calls of
+    grad psi), 0 when it reports none."""
+    for key in ("iter_count", "n_call_nlp_grad_psi"):
+        if key in stats:
+            return int(stats[key])
+    return 0
+
+
 def make_backend(name: str, settings: SolverSettings) -> SolverBackend:
     if name not in SOLVERS:
         raise InputError("solver", name, f"expected one of {sorted(SOLVERS)}")

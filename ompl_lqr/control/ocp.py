@@ -194,6 +194,11 @@ class Nlp:
     def n_con(self) -> int:
         return self.lbg.size
 
+    def violation(self, w: np.ndarray, g: np.ndarray) -> float:
+        """The largest bound violation of variables ``w`` and constraint values ``g`` (0 when feasible)."""
+        return float(max(0.0, np.max(self.lbg - g, initial=0.0), np.max(g - self.ubg, initial=0.0),
+                         np.max(self.lbx - w, initial=0.0), np.max(w - self.ubx, initial=0.0)))
+
     def shift_variables(self) -> np.ndarray:
         """Index map ``w_new = w_old[map]``: every stage moves one step forward, the last repeats."""
         out = np.arange(self.n_var)

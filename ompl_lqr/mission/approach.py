@@ -11,7 +11,10 @@ The end-effector with the arm at ``arm.grasp`` sits at a fixed offset ``o`` from
   The pickup at the printer is always level.
 * the yaw is the one of ``approach.yaw_candidates`` evenly spaced angles that leaves the base clear of
   every keep-out active then (placed parts, printer; clearances above ``COMFORT`` rank equal) and
-  turned least from ``approach.yaw``, so the robot reaches in from outside the structure.
+  turned least from ``approach.yaw``, so the robot reaches in from outside the structure. The base
+  must also be clear of the keep-outs as the tracking controllers hold them: the MPCs keep the
+  printer cube out as its enclosing ellipsoid, which reaches past the cube's faces, and a base pose
+  inside it would leave the robot stopped short and the part released centimetres off target.
 
 After a release the base backs off ``approach.retreat`` metres along the arm's direction before the
 part becomes a keep-out (at release the base is, unavoidably, inside the part's inflated keep-out):
@@ -99,6 +102,7 @@ def part_tasks(scenario, robot) -> list[PartTask]:
     targets, layers, pitches = sc.targets(), sc.layers(), sc.approach_pitches()
     _check_parts_apart(targets, sc.part.semi_axes)
     keep = sc.initial_keepouts(margin=sc.planning_margin)   # every pose must be valid for the planners
+    held = sc.initial_keepouts().as_ellipsoids()             # ... and reachable by the MPCs (module doc)
     pickup = np.asarray(sc.printer.pickup, dtype=float)
     if not keep.meshes.is_free(pickup, max(sc.part.semi_axes)):
         raise SceneError("printer.pickup", sc.printer.pickup, "the waiting part would overlap the printer cube")
@@ -107,8 +111,8 @@ def part_tasks(scenario, robot) -> list[PartTask]:
     tasks = []
     for i, (target, pitch) in enumerate(zip(targets, pitches)):
         field = f"structure.parts[{i}]"
-        pick_base, pick_yaw = _reach(sc, pickup, offset, 0.0, yaws, keep, "printer.pickup")
-        place_base, place_yaw = _reach(sc, target, offset, pitch, yaws, keep, field)
+        pick_base, pick_yaw = _reach(sc, pickup, offset, 0.0, yaws, keep, held, "printer.pickup")
+        place_base, place_yaw = _reach(sc, target, offset, pitch, yaws, keep, held, field)
         retreat_base = _retreat_point(sc, place_base, target, pitch)
         after = keep.with_part(target, sc.part.matrix(), name=f"part_{i}")
         _check_retreat(sc, keep, after, place_base, retreat_base, i)
@@ -151,11 +155,11 @@ def _check_retreat(sc, keep: KeepOuts, after: KeepOuts, place_base, retreat_base
                          f"clear every keep-out ({hit[0]!r} at {np.round(where, 3).tolist()})")
 
 
-def _reach(sc, point, offset, pitch: float, yaws, keep: KeepOuts, field: str) -> tuple[np.ndarray, float]:
+def _reach(sc, point, offset, pitch: float, yaws, keep: KeepOuts, held, field: str) -> tuple[np.ndarray, float]:
     """The base position and yaw, among ``yaws``, that put the end-effector on ``point`` with the
     base pitched by ``pitch``: clear of every keep-out (clearances above ``COMFORT`` count the same)
-    and turned as little as possible from ``approach.yaw`` (``YAW_WEIGHT``), so the robot flies
-    without turning when it can."""
+    and of the ellipsoids ``held`` (the controllers' view of the printer), and turned as little as
+    possible from ``approach.yaw`` (``YAW_WEIGHT``), so the robot flies without turning when it can."""
     cp, sp = np.cos(pitch), np.sin(pitch)
     o = np.array([cp * offset[0] + sp * offset[2], offset[1], -sp * offset[0] + cp * offset[2]])   # Ry(pitch) o
     c, s = np.cos(yaws), np.sin(yaws)
@@ -163,10 +167,17 @@ def _reach(sc, point, offset, pitch: float, yaws, keep: KeepOuts, field: str) ->
     bases = np.asarray(point, dtype=float)[None] - rotated
     clearance = np.atleast_1d(keep.clearance(bases)) if len(keep.names) else np.full(len(yaws), np.inf)
     inside = np.array([sc.bounds.position.contains(b) for b in bases])
+    reachable = np.atleast_2d(held.values(bases)).min(axis=1) >= 0.0 if len(held) else np.ones(len(yaws), bool)
     turn = np.abs(np.angle(np.exp(1j * (yaws - sc.approach.yaw))))
-    score = np.where(inside & (clearance > 0), np.minimum(clearance, COMFORT) - YAW_WEIGHT * turn, -np.inf)
+    ok = inside & (clearance > 0)
+    score = np.where(ok & reachable, np.minimum(clearance, COMFORT) - YAW_WEIGHT * turn, -np.inf)
     k = int(np.argmax(score))
     if not np.isfinite(score[k]):
+        if ok.any():
+            raise SceneError(field, np.round(point, 4).tolist(),
+                             "every approach yaw clear of the keep-outs puts the base inside the printer's "
+                             "keep-out as the controllers hold it (the cube's enclosing ellipsoid): the robot "
+                             "would stop short of the part; move it further from the printer")
         where = "inside bounds.position" if not inside.any() else "clear of the keep-outs"
         k = int(np.argmax(np.where(inside, clearance, -np.inf))) if inside.any() else k
         raise SceneError(field, np.round(point, 4).tolist(),

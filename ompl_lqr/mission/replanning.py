@@ -17,8 +17,9 @@ A failed attempt has used its budget: the robot has flown on meanwhile, and the 
 from ``te + B`` with twice the budget and iterations. After ``retries`` the robot stops (holds
 where it is for ``hover_time``) and plans from the state predicted at the end of the hover with the
 leg's own planning budget; that is reported as ``fallback: hover``. An event that comes during an
-attempt's budget is handled (checked, replanned for) after that attempt; the leg's clearance check
-counts its keep-out from its own time on (:meth:`LegFlight._checked_pieces`). Each event gives one record
+attempt's budget reaches the controller at its own time (the MPCs hold its keep-out from then on)
+and counts in the leg's clearance check from then; the reference is checked and replanned for it
+after that attempt (:meth:`LegFlight._piece`). Each event gives one record
 (:func:`fly_leg` ``replans``): time, whether the old reference was still free, the attempts
 (predicted start, budget in seconds and iterations, planner wall time, success).
 """
@@ -148,28 +149,27 @@ class LegFlight:
 
     # ------------------------------------------------------------------ pieces
     def _piece(self, ref: Trajectory, x, keep, t: float, until: float):
-        """Fly ``ref`` on the plant from ``x`` at ``t`` to ``until`` (with the keep-outs of now)."""
+        """Fly ``ref`` on the plant from ``x`` at ``t`` to ``until``. An event that comes in between
+        (inside a replanning attempt's budget) reaches the controller at its own time: the piece is
+        flown in parts, each with the keep-outs known at its start, and the leg's clearance check
+        counts the event from then on. Checking the reference against it, and replanning for it,
+        waits for the attempt's end (the loop in :meth:`fly` applies it then)."""
+        for i, ev, at in self.mission.events.due(self.t0 + until - 1e-9):
+            te = at - self.t0
+            if te > t + 1e-9:
+                x, t = self._flown_part(ref, x, keep, t, te), te
+            keep = apply_event(keep, ev, at, i)
+        return self._flown_part(ref, x, keep, t, until)
+
+    def _flown_part(self, ref: Trajectory, x, keep, t: float, until: float):
         m, local = self.mission, shifted(keep, -self.t0)
         tracked = m.track(m.robot, cut(ref, t), x, local, self.settings, joint_targets=self.joints, plant=m.plant,
                           faults=self.faults, until=until, u0=self.u)
         self.logs.append(tracked.log)
         self.stats.append(tracked.stats)
-        self.pieces.extend(self._checked_pieces(tracked.flown, keep, t, until))
+        self.pieces.append((tracked.flown, local))
         self.u = tracked.log.u[-1].copy() if tracked.log.steps else self.u
         return tracked.flown.x[-1].copy()
-
-    def _checked_pieces(self, flown: Trajectory, keep, t: float, until: float) -> list:
-        """(part of ``flown``, leg-clock keep-outs) pairs for the flown leg's clearance check. An event
-        that comes while this piece flies (inside a replanning attempt's budget: the controller
-        learns of it after the attempt) counts from its own time on, not from the attempt's end."""
-        pieces, start = [], t
-        for i, ev, at in self.mission.events.due(self.t0 + until - 1e-9):
-            te = max(at - self.t0, start)
-            if te > start + 1e-9:
-                pieces.append((window(flown, start, te), shifted(keep, -self.t0)))
-            keep, start = apply_event(keep, ev, at, i), te
-        pieces.append((window(flown, start, until), shifted(keep, -self.t0)))
-        return pieces
 
     def _predict(self, ref: Trajectory, x, keep, t: float, until: float) -> np.ndarray:
         """The state at ``until`` flying ``ref`` on the controller's model (what the robot can know)."""
@@ -228,12 +228,6 @@ def cut(ref: Trajectory, t: float) -> Trajectory:
     x_rows = np.vstack([ref.state_at(t), ref.x[later]])
     u_rows = np.vstack([ref.input_at(t), ref.u[later]])
     return Trajectory(t_rows, x_rows, u_rows, dict(ref.meta))
-
-
-def window(traj: Trajectory, a: float, b: float) -> Trajectory:
-    """The samples of ``traj`` with a <= t <= b (both ends kept: neighbouring windows share them)."""
-    keep = (traj.t >= a - 1e-9) & (traj.t <= b + 1e-9)
-    return Trajectory(traj.t[keep], traj.x[keep], traj.u[keep], dict(traj.meta))
 
 
 def splice(old: Trajectory, new: Trajectory, t: float) -> Trajectory:

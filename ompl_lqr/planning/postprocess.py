@@ -206,7 +206,7 @@ def postprocess(problem, states, *, rng: np.random.Generator,
                                         _fallbacks(problem, states, trajectory, tracker, ropts, options, rng, x0))
     unrefined = None
     if options.refine:
-        unrefined = _score(problem, rt)
+        unrefined = flown_score(problem, rt)
         rt, route = _refined(problem, rt, route, unrefined, tried, tracker, ropts, options.refinement, x0)
     seconds = time.perf_counter() - t0
     traj = rt.trajectory
@@ -246,7 +246,7 @@ def _apply_rule(problem, first, tried: list, fallbacks):
     the un-smoothed path (tried before the followed trajectory) only while nothing is free. Nothing free: the first flight
     (reported as a collision)."""
     keepouts = problem.checker.keepouts
-    best, best_cost = first, _score(problem, first[2])
+    best, best_cost = first, flown_score(problem, first[2])
     moving = keepouts is not None and is_moving(keepouts)
     for name, fly in fallbacks:
         compared = name == "trajectory" or (moving and name == "timed")
@@ -254,7 +254,7 @@ def _apply_rule(problem, first, tried: list, fallbacks):
             continue
         sm, rt = fly()
         tried.append(name)
-        cost = _score(problem, rt)
+        cost = flown_score(problem, rt)
         if cost < best_cost:
             best, best_cost = (name, sm, rt), cost
     name, sm, rt = best
@@ -263,19 +263,27 @@ def _apply_rule(problem, first, tried: list, fallbacks):
 
 def _refined(problem, rt: RetimingResult, route: str, cost: float, tried: list, tracker, ropts,
              options: RefineOptions, x0):
-    """The kept flight (of ``cost``: :func:`_score`), or its LQ refinement (:mod:`.refine`) flown the
+    """The kept flight (of ``cost``: :func:`flown_score`), or its LQ refinement (:mod:`.refine`) flown the
     same way when the kept flight is free and the refinement free and cheaper (route ``refined``)."""
     if not np.isfinite(cost):
         return rt, route
     tried.append("refined")
-    reference = refine(problem, rt.trajectory, options)
+    flown, refined_cost = fly_refined(problem, rt.trajectory, tracker, ropts, options, x0)
+    return (flown, "refined") if refined_cost < cost else (rt, route)
+
+
+def fly_refined(problem, flight, tracker, ropts, options: RefineOptions = RefineOptions(), x0=None):
+    """(flight, :func:`flown_score`) of the LQ refinement near ``flight`` (any timed trajectory whose
+    positions give the route) flown by ``tracker`` from ``x0`` and checked like every flight;
+    (None, inf) when no convex step solves."""
+    reference = refine(problem, flight, options)
     if reference is None:
-        return rt, route
+        return None, float("inf")
     flown = track_reference(tracker, reference, ropts, keepouts=problem.checker.keepouts, x0=x0)
-    return (flown, "refined") if _score(problem, flown) < cost else (rt, route)
+    return flown, flown_score(problem, flown)
 
 
-def _score(problem, rt: RetimingResult) -> float:
+def flown_score(problem, rt: RetimingResult) -> float:
     """A flight's LQR cost when it reaches the goal clear of the keep-outs and can hold there; inf
     otherwise (the rule's ranking)."""
     return flown_costs(problem.space, rt)["lqr_cost"] if _flown_ok(rt, problem.checker.keepouts) else float("inf")

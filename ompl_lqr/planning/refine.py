@@ -40,7 +40,7 @@ from ..trajectory import Trajectory
 @dataclass(frozen=True)
 class RefineOptions:
     h: float = 0.2            # s: the optimisation's step (0.1 s: ~1 % cheaper, ~4x the time)
-    extra_time: float = 2.0   # s: horizon = the flight's duration + this
+    extra_time: float = 20.0  # s: horizon = the flight's duration + this (2 s cut moving_start's optimum: 6 % dearer)
     iterations: int = 8       # convex steps
     trust: float = 0.5        # m: how far positions may move from the last iterate per step
     margin: float = 0.03      # m: beyond each tangent plane (covers the chords between samples)
@@ -124,8 +124,11 @@ class _LQProblem:
         lo = np.concatenate([lo0, w - trust, offsets - shift])
         hi = np.concatenate([hi0, w + trust, np.full(len(rows), np.inf)])
         solver = osqp.OSQP()
-        solver.setup(self.P, np.zeros(self.n_z), A, lo, hi, verbose=False, eps_abs=1e-5, eps_rel=1e-5,
-                     max_iter=20_000, polishing=True)
+        try:
+            solver.setup(self.P, np.zeros(self.n_z), A, lo, hi, verbose=False, eps_abs=1e-5, eps_rel=1e-5,
+                         max_iter=20_000, polishing=True)
+        except osqp.OSQPException:   # OSQP refuses the data (e.g. a KKT factorisation failure): no step
+            return None
         res = solver.solve(raise_error=False)
         if res.info.status not in ("solved", "solved inaccurate") or res.x is None:
             return None
@@ -141,6 +144,8 @@ def _planes(keepouts, points: np.ndarray, times: np.ndarray, options: RefineOpti
     if len(ells):
         centres = ells.centers_at(times, len(times))                 # (N+1, M, 3)
         dvec = points[:, None, :] - centres
+        # a sample on a centre has no ray to the surface: any direction gives a valid tangent plane
+        dvec[np.linalg.norm(dvec, axis=2) < 1e-9] = (0.0, 0.0, 1e-6)
         q = np.einsum("nmi,mij,nmj->nm", dvec, ells.P, dvec)
         clearance = (np.sqrt(q) - 1.0) * ells.semi_axes[None, :, 0]
         k, j = np.nonzero(clearance[1:] < options.near)
