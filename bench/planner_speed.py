@@ -13,7 +13,7 @@ import numpy as np
 from ompl import util as ou
 
 from ompl_lqr.planning.problem import PlanningProblem
-from ompl_lqr.scene import Scene
+from ompl_lqr.bench.scenes import load_scene
 
 ou.setLogLevel(ou.LOG_NONE)
 
@@ -22,12 +22,7 @@ SCENE = "printer_to_site"
 
 
 def problem():
-    if ":" in SCENE:
-        from ompl_lqr.scene.families import make_scene
-
-        family, seed = SCENE.split(":")
-        return PlanningProblem.from_scene(make_scene(family, int(seed)))
-    return PlanningProblem.from_scene(Scene.load(SCENE))
+    return PlanningProblem.from_scene(load_scene(SCENE))     # a shipped name, a YAML file or family:seed
 
 
 def iteration_times(sizes, repeats=200):

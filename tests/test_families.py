@@ -14,8 +14,9 @@ def test_seeded_valid_and_distinct(family):
     for s in range(4):
         scene = make_scene(family, s)
         k = scene.keepouts
-        assert k.is_free(np.array(scene.start.position)[None])[0]
-        assert k.is_free(np.array(scene.goal.position)[None])[0]
+        at_start = np.zeros(1)                                  # moving keep-outs: where they are at t = 0
+        assert k.is_free(np.array(scene.start.position)[None], at_start)[0]
+        assert k.is_free(np.array(scene.goal.position)[None], at_start)[0]
 
 
 def test_window_is_the_only_way_through_a_wall():
@@ -44,3 +45,35 @@ def test_window_is_the_only_way_through_a_wall():
 def test_unknown_family():
     with pytest.raises(InputError, match="family"):
         generate("maze", 0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_moving_part_is_in_the_way_at_its_time(seed):
+    """crossing: the part is on the straight route at the time its description gives (and off it at
+    the start); drifting: the part is over the goal then, and clear of it when its drift ends."""
+    import re
+
+    for family in ("crossing", "drifting"):
+        doc = generate(family, seed)
+        k = make_scene(family, seed).keepouts
+        start, goal = (np.array(doc[key]["position"]) for key in ("start", "goal"))
+        t = float(re.search(r"t = ([0-9.]+) s", doc["description"]).group(1))
+        mover = doc["obstacles"]["ellipsoids"][-1]
+        end = mover["motion"]["times"][-1]
+        if family == "crossing":
+            route = start + np.linspace(0.0, 1.0, 400)[:, None] * (goal - start)
+            assert not k.is_free(route, np.full(len(route), t)).all()
+            assert k.is_free(route, np.zeros(len(route))).all()
+        else:
+            assert not k.is_free(goal[None], np.array([t]))[0]
+            assert k.is_free(goal[None], np.array([end]))[0]
+
+
+def test_bench_scenes_by_family_and_seed():
+    """`ompl-lqr bench --scenes crossing:7`: the bench loads family members by ``family:seed``."""
+    from ompl_lqr.bench.scenes import load_scene
+
+    assert load_scene("crossing:7").name == make_scene("crossing", 7).name == "crossing_7"
+    assert load_scene("crossing").name == "crossing"                  # the shipped scene
+    with pytest.raises(InputError, match="integer seed"):
+        load_scene("crossing:x")

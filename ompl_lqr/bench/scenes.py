@@ -37,9 +37,21 @@ log = logging.getLogger(__name__)
 
 
 def load_scene(spec):
-    """A scene by shipped name or YAML path."""
+    """A scene by shipped name, YAML path, or ``family:seed`` (an unseen member of a scene family,
+    :func:`ompl_lqr.scene.families.make_scene`)."""
+    from pathlib import Path
+
+    from ..scene.families import make_scene
     from ..scene.scene import Scene
 
+    spec = str(spec)
+    if ":" in spec and not Path(spec).is_file():
+        family, _, seed = spec.partition(":")
+        try:
+            seed = int(seed)
+        except ValueError:
+            raise InputError("scene", spec, "family scenes are written family:seed with an integer seed") from None
+        return make_scene(family, seed)
     return Scene.load(spec)
 
 

@@ -25,6 +25,7 @@ from ..errors import InputError
 from ..planning import registry
 from ..planning.planner import LQRRRTstar
 from ..planning.problem import PlanningProblem
+from .scenes import load_scene
 
 
 @dataclass
@@ -57,20 +58,6 @@ class Row:
                 "median_iterations": float(np.median([r.iterations for r in ok])) if ok and ok[0].iterations is not None
                 else math.nan,
                 "median_nodes": float(np.median([r.nodes for r in ok])) if ok else math.nan}
-
-
-def load_scene(spec: str):
-    """A shipped scene by name, or ``family:seed`` (an unseen member of a scene family)."""
-    from ..scene import Scene
-    from ..scene.families import make_scene
-
-    if ":" in spec:
-        family, _, seed = spec.partition(":")
-        try:
-            return make_scene(family, int(seed))
-        except ValueError:
-            raise InputError("scene", spec, "family scenes are written family:seed with an integer seed") from None
-    return Scene.load(spec)
 
 
 def run_one(problem: PlanningProblem, planner: str, seed: int, cap: float, iterations: int | None = None) -> tuple:

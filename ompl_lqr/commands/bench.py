@@ -25,7 +25,8 @@ def add_arguments(parser) -> None:
     from ..bench.scenes import BENCH_SCENES, DEFAULT_VIEWS, VIEWS
 
     parser.add_argument("--scenes", nargs="+", default=list(BENCH_SCENES),
-                        help=f"scene names or YAML files (default: {' '.join(BENCH_SCENES)})")
+                        help=f"scene names, YAML files or family:seed (a generated scene, e.g. crossing:1001; "
+                             f"default: {' '.join(BENCH_SCENES)})")
     parser.add_argument("--planners", nargs="+", default=list(DEFAULT_PLANNERS),
                         help=f"planner configurations (default: {' '.join(DEFAULT_PLANNERS)})")
     parser.add_argument("--time", type=argtypes.positive, default=10.0, help="time per run [s] (default 10)")
@@ -102,14 +103,14 @@ def run(args) -> int:
     from ..bench.planners import run_benchmark
     from ..bench.tasks import make_executor
     from ..output_dir import check_output_dir
+    from ..bench.scenes import load_scene
     from ..planning import registry
-    from ..scene.scene import Scene
 
     check_output_dir(args.out)
     for name in args.planners:      # every named file read (and checked) before the first run
         registry.load_config(name)
     for scene in args.scenes:
-        Scene.load(scene)
+        load_scene(scene)
     executor = make_executor(args.workers, args.address)
     results = run_benchmark(args.scenes, args.planners, args.time, args.runs, Path(args.out), args.seed,
                             args.smoother, views=args.views, reference=args.reference, iterations=args.iterations,

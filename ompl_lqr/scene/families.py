@@ -16,6 +16,12 @@ Families (every length in metres, the robot a 0.25 m ball about its base centre)
   and goal, none within 0.6 m of either (the shipped ``cluttered`` is one of these).
 * ``bent_tunnel``: an L-shaped tunnel in a slab of boxes: along +x, then along +y; the base centre
   has 0.08-0.15 m of play each way.
+* ``crossing`` (moving): a part (radius 0.15-0.3 m) crosses the route from start to a goal
+  2.5-3.2 m away at 0.08-0.14 m/s from either side, timed to be on the route, 35-65 % of the way,
+  when a robot cruising at 0.15 m/s would be there (the kind of the shipped ``crossing``).
+* ``drifting`` (moving): a structure of 3-6 placed parts short of the goal, and a released part
+  drifting across the goal at 0.05-0.09 m/s, over it 12-25 s after the start: a robot that arrives
+  first and holds there is hit (the kind of the shipped ``drifting_part``).
 
 The generator is deterministic in ``seed`` (numpy ``default_rng(seed)``); a draw whose start or goal
 lands in a keep-out is redrawn from the same stream, so every seed gives a valid scene.
@@ -126,8 +132,46 @@ def bent_tunnel(rng: np.random.Generator, name: str) -> dict:
                 description=f"L-shaped tunnel {lx:.1f} m then {ly:.1f} m, {play:.2f} m of play each way")
 
 
+def _mover(name: str, center, radius: float, velocity, duration: float) -> dict:
+    """A spherical keep-out moving at constant ``velocity`` for ``duration`` seconds from ``center``."""
+    return {"name": name, "center": [round(float(v), _ROUND) for v in center], "semi_axes": [round(radius, _ROUND)] * 3,
+            "motion": {"times": [0.0, round(duration, _ROUND)],
+                       "offsets": [[0.0, 0.0, 0.0], [round(float(v) * duration, _ROUND) for v in velocity]]}}
+
+
+def crossing(rng: np.random.Generator, name: str) -> dict:
+    low, high = np.array([-1.0, -2.0, -1.0]), np.array([4.0, 2.0, 1.0])
+    start = np.zeros(3)
+    goal = np.array([rng.uniform(2.5, 3.2), rng.uniform(-0.5, 0.5), rng.uniform(-0.3, 0.3)])
+    radius, speed = float(rng.uniform(0.15, 0.3)), float(rng.uniform(0.08, 0.14))
+    side = 1.0 if rng.random() < 0.5 else -1.0              # the part comes from +y or -y
+    on_route = start + rng.uniform(0.35, 0.65) * (goal - start)
+    t_meet = float(np.linalg.norm(on_route - start)) / 0.15
+    velocity = np.array([0.0, -side * speed, 0.0])
+    travel = t_meet + 1.5 / speed                             # on to 1.5 m past the route
+    crosser = _mover("crosser", on_route - velocity * t_meet, radius, velocity, travel)
+    return _doc(name, low, high, start, goal, ellipsoids=[crosser],
+                description=f"a {radius:.2f} m part crossing the route at {speed:.3f} m/s, on it at t = {t_meet:.1f} s")
+
+
+def drifting(rng: np.random.Generator, name: str) -> dict:
+    low, high = np.array([-1.0, -2.0, -1.0]), np.array([4.0, 2.0, 2.0])
+    start = np.array([0.0, 0.0, 0.0])
+    goal = np.array([rng.uniform(2.6, 3.2), rng.uniform(-0.3, 0.3), rng.uniform(0.0, 0.3)])
+    parts = [{"name": f"part_{i}", "center": [round(float(v), _ROUND) for v in
+                                              (goal[0] - rng.uniform(0.7, 1.3), rng.uniform(-0.4, 0.4), rng.uniform(-0.2, 0.4))],
+              "semi_axes": [0.12, 0.12, 0.09]} for i in range(int(rng.integers(3, 7)))]
+    speed, t_over = float(rng.uniform(0.05, 0.09)), float(rng.uniform(12.0, 25.0))
+    side = 1.0 if rng.random() < 0.5 else -1.0
+    velocity = np.array([0.0, -side * speed, 0.0])
+    drifter = _mover("drifter", goal - velocity * t_over, 0.12, velocity, t_over + 1.5 / speed)
+    return _doc(name, low, high, start, goal, ellipsoids=parts + [drifter],
+                description=f"a part drifting across the goal at {speed:.3f} m/s, over it at t = {t_over:.1f} s")
+
+
 FAMILIES: dict[str, Callable[[np.random.Generator, str], dict]] = {
-    "window_walls": window_walls, "gates": gates, "clutter": clutter, "bent_tunnel": bent_tunnel}
+    "window_walls": window_walls, "gates": gates, "clutter": clutter, "bent_tunnel": bent_tunnel,
+    "crossing": crossing, "drifting": drifting}
 
 
 def generate(family: str, seed: int) -> dict:
