@@ -90,9 +90,11 @@ def main() -> None:
     ap.add_argument("scenes", nargs="*", default=list(SCENES))
     ap.add_argument("--grid", nargs=3, type=int, default=[5, 5, 3], metavar=("NX", "NY", "NZ"))
     ap.add_argument("--iterations", type=int, default=20, help="convex steps per start (RefineOptions)")
+    ap.add_argument("--extra-time", type=float, default=RefineOptions.extra_time,
+                    help="horizon past the warm route's duration [s] (RefineOptions.extra_time)")
     ap.add_argument("--db", help="an ompl-lqr bench benchmark.db: compare with its best stock planner")
     args = ap.parse_args()
-    options = RefineOptions(iterations=args.iterations)
+    options = RefineOptions(iterations=args.iterations, extra_time=args.extra_time)
     stock = best_stock(args.db) if args.db else {}
     print("| scene | starts | flown free | cheapest flown cost | its via point | distinct optima (1 %) | "
           "best stock (median flown) | cheapest / best stock | seconds |")
