@@ -13,7 +13,6 @@ A multi-start local search, not a proof of optimality: a route no start leads to
 from __future__ import annotations
 
 import argparse
-import sqlite3
 import time
 from dataclasses import replace
 
@@ -74,15 +73,16 @@ def _distinct(costs, rel: float = 0.01) -> list:
 def best_stock(db: str) -> dict:
     """{scene: the lowest median flown LQR cost of a stock planner over its flown successes in one
     view of the scene (the bench table's ``/ best stock``)}."""
-    con = sqlite3.connect(db)
-    query = """select e.name, p.name, r.flown_lqr_cost from runs r join experiments e on r.experimentid = e.id
-               join plannerConfigs p on r.plannerid = p.id where r.flown_success = 1"""
-    costs: dict = {}
-    for experiment, planner, cost in con.execute(query):
-        if "lqr_rrtstar" not in planner:          # experiment: <scene>[+<view>]-<group>
-            view = experiment.rsplit("-", 1)[0]
-            costs.setdefault(view.split("+")[0], {}).setdefault((view, planner), []).append(cost)
-    return {scene: min(float(np.median(c)) for c in by.values()) for scene, by in costs.items()}
+    from refined_cost import rows       # bench/refined_cost.py: the runs of a benchmark.db
+
+    best: dict = {}
+    for view, planners in rows(db).items():
+        for planner, runs in planners.items():
+            costs = [cost for ok, _, cost in runs if ok]
+            if costs and "lqr_rrtstar" not in planner:
+                scene = view.split("+")[0]
+                best[scene] = min(best.get(scene, np.inf), float(np.median(costs)))
+    return best
 
 
 def main() -> None:

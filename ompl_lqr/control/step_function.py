@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import InputError, ModelError
 from ..model.discretize import rk4_step
+from ..model.symbolic import theta_value
 
 
 def rk4_function(dynamics: ca.Function, h: float) -> ca.Function:
@@ -43,9 +44,8 @@ def payload_step(system, dt: float) -> ca.Function:
 def model_parameters(system, payload: float | None = None) -> np.ndarray:
     """theta of :func:`payload_step` for ``system`` now (its payload, or ``payload``; its chart centre)."""
     payload = float(getattr(system, "payload", 0.0)) if payload is None else float(payload)
-    if getattr(system, "attitude_form", "euler") != "so3":
-        return np.array([payload])
-    return np.concatenate([[payload], np.asarray(system.chart_centre, dtype=float).ravel(order="F")])
+    so3 = getattr(system, "attitude_form", "euler") == "so3"
+    return theta_value(payload, system.chart_centre if so3 else None)
 
 
 def fix_theta(step: ca.Function, theta) -> ca.Function:
@@ -152,8 +152,7 @@ class PredictionModel:
     @property
     def theta(self) -> np.ndarray:
         """The step's model parameters now: [payload] or [payload, vec(chart centre)]."""
-        chart = self.chart_centre.ravel(order="F") if self.chart_is_parameter else ()
-        return np.concatenate([[self.payload], chart])
+        return theta_value(self.payload, self.chart_centre if self.chart_is_parameter else None)
 
     @property
     def nlp_step(self) -> ca.Function:

@@ -288,9 +288,8 @@ class SymbolicModel:
         by column); defaults: this model's payload and chart centre."""
         payload = self.payload if payload is None else float(payload)
         if self.layout.attitude_form != "so3":
-            return np.array([payload])
-        C = self.chart_centre if chart_centre is None else np.asarray(chart_centre, dtype=float)
-        return np.concatenate([[payload], C.ravel(order="F")])
+            return theta_value(payload)
+        return theta_value(payload, self.chart_centre if chart_centre is None else chart_centre)
 
     def with_payload(self, mass: float) -> "SymbolicModel":
         """The same robot holding ``mass`` kg at the end-effector (as ``RobotModel.set_payload``);
@@ -397,3 +396,10 @@ def _c_name(name: str) -> str:
     """A C identifier made of the robot name (generated function names must be valid C)."""
     cleaned = "".join(c if c.isalnum() else "_" for c in name)
     return cleaned if cleaned[:1].isalpha() else f"m_{cleaned}"
+
+
+def theta_value(payload: float, chart_centre=None) -> np.ndarray:
+    """theta of :attr:`SymbolicModel.f_theta`: [payload], or [payload, vec(C)] (C column by column)
+    with an so3 chart centre C."""
+    chart = () if chart_centre is None else np.asarray(chart_centre, dtype=float).ravel(order="F")
+    return np.concatenate([[float(payload)], chart])

@@ -188,9 +188,10 @@ def steer_linear(space, X0, targets, entries, max_steps: int | None = None) -> L
     T = np.asarray(targets, float).reshape(X.shape)
     m = X.shape[0]
     N = space.steer_steps if max_steps is None else int(max_steps)
-    ids = np.asarray(entries, np.int64)
-    if ids.shape != (m,):
-        ids = np.full(m, ids) if ids.ndim == 0 else np.broadcast_to(ids, (m,))
+    ids = np.ascontiguousarray(np.broadcast_to(np.asarray(entries, np.int64), (m,)))   # (a copy when broadcast)
+    horizon = space.entry(int(ids[0])).Phi.shape[0]      # one horizon for all entries of a cache
+    if horizon <= N:
+        raise InputError("max_steps", N, f"exceeds the precomputed horizon {horizon - 1}")
     out = LinearSteer(space, T, X - T, ids, N)
     if kernels.ENABLED:
         _evaluate_compiled(space, out)
@@ -208,8 +209,6 @@ def _evaluate_row(space, out: LinearSteer, r: int, e: int) -> None:
     """:func:`_evaluate` for one row: the same arithmetic without the batch bookkeeping."""
     ent = space.entry(e)
     N = out._N
-    if ent.Phi.shape[0] <= N:
-        raise InputError("max_steps", N, f"exceeds the precomputed horizon {ent.Phi.shape[0] - 1}")
     forms = ent.forms
     g = (out._T[r] - forms.x_op) @ forms.drift
     if g.any():
@@ -232,8 +231,6 @@ def _evaluate(space, out: LinearSteer, rows, e: int) -> None:
     V is evaluated doubled (the test V_k <= tol V_0 is scale-free)."""
     ent = space.entry(e)
     N = out._N
-    if ent.Phi.shape[0] <= N:
-        raise InputError("max_steps", N, f"exceeds the precomputed horizon {ent.Phi.shape[0] - 1}")
     forms = ent.forms
     dx0 = out._dx0[rows]
     g = (out._T[rows] - forms.x_op) @ forms.drift     # (A - I)(target - x_op): a target that moves drifts
@@ -256,9 +253,6 @@ def _evaluate_compiled(space, out: LinearSteer) -> None:
     """steps, reached, cost and within_limits of every row in one :func:`.kernels.steer_batch`
     call, each row on its entry's closed loop (:class:`~.local_lqr.ClosedLoops`)."""
     N = out._N
-    horizon = space.entry(int(out._ids[0])).Phi.shape[0]   # one horizon for all entries of a cache
-    if horizon <= N:
-        raise InputError("max_steps", N, f"exceeds the precomputed horizon {horizon - 1}")
     out._within = np.empty(out._ids.shape[0], bool)
     kernels.steer_batch(*space.lqr_cache.closed_loops.arrays(), out._ids, out._dx0, out._T, space.reach_tolerance,
                         N, space.u_low, space.u_high, out.steps, out.reached, out.cost, out._g, out._within)
